@@ -1,0 +1,3 @@
+# Sliding backstepping without the disturbance observer (d_hat = 0): the robust law minus the NDO.
+variant: sbc
+ndo_enabled: false

@@ -1,0 +1,284 @@
+"""Strict YAML → typed dataclass loading, layered sources and ``--set`` overrides.
+
+Every configuration object of the project (vehicles, controllers, scenarios) is a frozen dataclass
+built by :func:`build`. The loader is strict on purpose: an unknown key, a missing key, a value of
+the wrong type or out of range is a :class:`ConfigError` that names the dotted key *and* the file
+(or ``--set``) it came from, so a typo never silently falls back to a default.
+
+Sources are layered with :class:`Layers`: later layers override earlier ones key by key (mappings are
+merged recursively, everything else — lists included — is replaced), and each leaf remembers which
+source set it. Range checks are declared on fields with ``field(metadata=bounds(gt=0))``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+import types
+import typing
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal, TypeVar, Union, get_args, get_origin
+
+import yaml
+
+T = TypeVar("T")
+
+#: Root of the project's YAML defaults (``config/`` beside the packages).
+CONFIG_DIR = Path(__file__).resolve().parent.parent / "config"
+
+
+class ConfigError(ValueError):
+    """A configuration problem, with the dotted key and the source that caused it."""
+
+
+def bounds(*, gt: float | None = None, ge: float | None = None, lt: float | None = None,
+           le: float | None = None) -> dict[str, float]:
+    """Field metadata declaring a numeric range, checked by :func:`build`."""
+    return {k: v for k, v in (("gt", gt), ("ge", ge), ("lt", lt), ("le", le)) if v is not None}
+
+
+def read_yaml(path: str | Path) -> dict[str, Any]:
+    """Read a YAML mapping from *path*; a missing file, bad syntax or a non-mapping is a ConfigError."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError(f"{p}: file not found") from None
+    except OSError as exc:
+        raise ConfigError(f"{p}: cannot read: {exc.strerror or exc}") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{p}: invalid YAML: {exc}") from None
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"{p}: expected a mapping at the top level, got {type(data).__name__}")
+    return data
+
+
+def parse_set(expr: str) -> tuple[list[str], Any]:
+    """Parse one ``dotted.key=VALUE`` override; VALUE is YAML (``2.5``, ``[1, 2]``, ``{kind: x}``)."""
+    key, sep, raw = expr.partition("=")
+    key = key.strip()
+    if not sep or not key or any(not part for part in key.split(".")):
+        raise ConfigError(f"--set {expr!r}: expected dotted.key=VALUE")
+    try:
+        value = yaml.safe_load(raw) if raw.strip() else None
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"--set {expr!r}: VALUE is not valid YAML: {exc}") from None
+    return key.split("."), value
+
+
+@dataclass
+class Layers:
+    """Configuration mappings merged in order, remembering the source of every key."""
+
+    data: dict[str, Any] = field(default_factory=dict)
+    origin: dict[str, str] = field(default_factory=dict)
+
+    def add(self, mapping: Mapping[str, Any], source: str, prefix: tuple[str, ...] = ()) -> Layers:
+        """Merge *mapping* (from *source*) at the dotted position *prefix*."""
+        target = self.data
+        for part in prefix:
+            nxt = target.get(part)
+            if not isinstance(nxt, dict):
+                nxt = {}
+                target[part] = nxt
+            target = nxt
+        self._merge(target, mapping, source, prefix)
+        return self
+
+    def add_file(self, path: str | Path, prefix: tuple[str, ...] = ()) -> Layers:
+        return self.add(read_yaml(path), str(path), prefix)
+
+    def add_sets(self, exprs: list[str] | tuple[str, ...]) -> Layers:
+        for expr in exprs:
+            keys, value = parse_set(expr)
+            if isinstance(value, dict):
+                self.add(value, f"--set {expr}", tuple(keys))
+            else:
+                self.add({keys[-1]: value}, f"--set {expr}", tuple(keys[:-1]))
+        return self
+
+    def get(self, dotted: str, default: Any = None) -> Any:
+        node: Any = self.data
+        for part in dotted.split("."):
+            if not isinstance(node, dict) or part not in node:
+                return default
+            node = node[part]
+        return node
+
+    def source_of(self, dotted: str) -> str:
+        """The source that set *dotted* (or the nearest parent), for error messages."""
+        parts = dotted.split(".")
+        while parts:
+            key = ".".join(parts)
+            if key in self.origin:
+                return self.origin[key]
+            parts.pop()
+        return "configuration"
+
+    def _merge(self, target: dict[str, Any], mapping: Mapping[str, Any], source: str,
+               prefix: tuple[str, ...]) -> None:
+        if not isinstance(mapping, Mapping):
+            raise ConfigError(f"{source}: {'.'.join(prefix) or 'top level'}: expected a mapping")
+        for key, value in mapping.items():
+            if not isinstance(key, str):
+                raise ConfigError(f"{source}: {'.'.join((*prefix, str(key)))}: keys must be strings")
+            path = (*prefix, key)
+            dotted = ".".join(path)
+            if isinstance(value, Mapping) and isinstance(target.get(key), dict):
+                self._merge(target[key], value, source, path)
+            else:
+                target[key] = _plain(value)
+                # Forget provenance of anything this replaces, then record the new leaf.
+                for old in [k for k in self.origin if k == dotted or k.startswith(dotted + ".")]:
+                    del self.origin[old]
+                self.origin[dotted] = source
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, Mapping):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_plain(v) for v in value]
+    return value
+
+
+def build(cls: type[T], data: Any, layers: Layers | None = None, path: str = "") -> T:
+    """Build dataclass *cls* from *data*, strictly (see module docstring)."""
+    return typing.cast(T, _convert(cls, data, path, layers or Layers()))
+
+
+def _where(path: str, layers: Layers) -> str:
+    return f"{layers.source_of(path)}: {path or 'top level'}"
+
+
+def _convert(tp: Any, value: Any, path: str, layers: Layers, meta: Mapping[str, Any] | None = None) -> Any:
+    origin = get_origin(tp)
+    if origin is Union or origin is types.UnionType:
+        args = get_args(tp)
+        if value is None and type(None) in args:
+            return None
+        non_none = [a for a in args if a is not type(None)]
+        tagged = [a for a in non_none if dataclasses.is_dataclass(a) and _kind_of(a) is not None]
+        if tagged and len(tagged) == len(non_none):
+            return _convert_tagged(tagged, value, path, layers)
+        errors = []
+        for arg in non_none:
+            try:
+                return _convert(arg, value, path, layers, meta)
+            except ConfigError as exc:
+                errors.append(str(exc))
+        raise ConfigError(errors[0] if len(errors) == 1 else f"{_where(path, layers)}: {value!r} fits none of "
+                          f"{[getattr(a, '__name__', str(a)) for a in non_none]}")
+    if value is None:
+        raise ConfigError(f"{_where(path, layers)}: a value is required (got null)")
+    if origin is Literal:
+        choices = get_args(tp)
+        if value not in choices:
+            raise ConfigError(f"{_where(path, layers)}: {value!r} is not one of {list(choices)}")
+        return value
+    if dataclasses.is_dataclass(tp):
+        return _convert_dataclass(typing.cast(type, tp), value, path, layers)
+    if origin is tuple:
+        args = get_args(tp)
+        if not isinstance(value, list | tuple):
+            raise ConfigError(f"{_where(path, layers)}: expected a list, got {value!r}")
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_convert(args[0], v, f"{path}[{i}]", layers, meta) for i, v in enumerate(value))
+        if len(value) != len(args):
+            raise ConfigError(f"{_where(path, layers)}: expected {len(args)} values, got {len(value)}")
+        return tuple(_convert(a, v, f"{path}[{i}]", layers, meta) for i, (a, v) in enumerate(zip(args, value)))
+    if origin is list:
+        (arg,) = get_args(tp)
+        if not isinstance(value, list):
+            raise ConfigError(f"{_where(path, layers)}: expected a list, got {value!r}")
+        return [_convert(arg, v, f"{path}[{i}]", layers, meta) for i, v in enumerate(value)]
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{_where(path, layers)}: expected true or false, got {value!r}")
+        return value
+    if tp is float or tp is int:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ConfigError(f"{_where(path, layers)}: expected a number, got {value!r}")
+        if tp is int and not (isinstance(value, int) or float(value).is_integer()):
+            raise ConfigError(f"{_where(path, layers)}: expected a whole number, got {value!r}")
+        number = tp(value)
+        if not math.isfinite(number):
+            raise ConfigError(f"{_where(path, layers)}: must be finite, got {value!r}")
+        _check_bounds(number, meta or {}, path, layers)
+        return number
+    if tp is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{_where(path, layers)}: expected a string, got {value!r}")
+        return value
+    raise TypeError(f"unsupported config type {tp!r} at {path}")  # a programming error, not user input
+
+
+def _check_bounds(number: float, meta: Mapping[str, Any], path: str, layers: Layers) -> None:
+    checks = (("gt", lambda a, b: a > b, ">"), ("ge", lambda a, b: a >= b, ">="),
+              ("lt", lambda a, b: a < b, "<"), ("le", lambda a, b: a <= b, "<="))
+    for key, ok, sym in checks:
+        if key in meta and not ok(number, meta[key]):
+            raise ConfigError(f"{_where(path, layers)}: must be {sym} {meta[key]}, got {number}")
+
+
+def _kind_of(cls: type) -> str | None:
+    hints = typing.get_type_hints(cls)
+    kind = hints.get("kind")
+    if kind is not None and get_origin(kind) is Literal and len(get_args(kind)) == 1:
+        return typing.cast(str, get_args(kind)[0])
+    return None
+
+
+def _convert_tagged(classes: list[type], value: Any, path: str, layers: Layers) -> Any:
+    by_kind: dict[str, type] = {}
+    for cls in classes:
+        for k in get_args(typing.get_type_hints(cls)["kind"]):
+            by_kind[k] = cls
+    if not isinstance(value, Mapping) or "kind" not in value:
+        raise ConfigError(f"{_where(path, layers)}: expected a mapping with 'kind' (one of {sorted(by_kind)})")
+    kind = value["kind"]
+    if kind not in by_kind:
+        raise ConfigError(f"{_where(path + '.kind', layers)}: unknown kind {kind!r}; expected one of "
+                          f"{sorted(by_kind)}")
+    return _convert_dataclass(by_kind[kind], value, path, layers)
+
+
+def _convert_dataclass(cls: type, value: Any, path: str, layers: Layers) -> Any:
+    if not isinstance(value, Mapping):
+        raise ConfigError(f"{_where(path, layers)}: expected a mapping, got {value!r}")
+    hints = typing.get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
+    for key in value:
+        if key not in fields:
+            sub = f"{path}.{key}" if path else str(key)
+            close = difflib.get_close_matches(str(key), list(fields), n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else f" (known keys: {', '.join(fields)})"
+            raise ConfigError(f"{_where(sub, layers)}: unknown key {key!r}{hint}")
+    kwargs = {}
+    for name, f in fields.items():
+        sub = f"{path}.{name}" if path else name
+        if name not in value:
+            if f.default is not dataclasses.MISSING or f.default_factory is not dataclasses.MISSING:
+                continue
+            raise ConfigError(f"{_where(path, layers)}: missing key {name!r}")
+        kwargs[name] = _convert(hints[name], value[name], sub, layers, f.metadata)
+    try:
+        return cls(**kwargs)
+    except (ValueError, TypeError) as exc:  # __post_init__ cross-field checks
+        raise ConfigError(f"{_where(path, layers)}: {exc}") from None
+
+
+def to_plain(obj: Any) -> Any:
+    """A dataclass tree as plain YAML/JSON-able data (the *resolved* configuration, for logs)."""
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return {f.name: to_plain(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+    if isinstance(obj, list | tuple):
+        return [to_plain(v) for v in obj]
+    return obj

@@ -1,0 +1,145 @@
+"""Typed controller configuration. Values live in ``config/controllers/*.yaml``, not here.
+
+Resolution order (see :func:`offboard.scenario.controller_layers`): ``defaults.yaml`` → the
+variant's file (``robust.yaml``, ``paper.yaml``, ``sbc.yaml``, ``pid.yaml``) → the scenario or
+mission file → ``--set`` overrides.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+from offboard.conf import bounds
+from offboard.vehicle import VehicleParams
+
+#: The six second-order channels of the paper (eq. 4), in the paper's frame (ENU world, ZYX Euler).
+CHANNELS = ("x", "y", "z", "roll", "pitch", "yaw")
+
+Variant = Literal["robust", "paper", "sbc", "pid"]
+
+
+@dataclass(frozen=True, slots=True)
+class ChannelGains:
+    """Gains of one sliding-backstepping channel (paper eqs. 10-18) and its observer (eqs. 5-9)."""
+
+    c: float = field(metadata=bounds(gt=0))  #: stage-1 gain, 1/s
+    k: float = field(metadata=bounds(gt=0))  #: sliding-surface weight s = k e1 + e2, 1/s
+    h: float = field(metadata=bounds(gt=0))  #: reaching gain on s, 1/s
+    gamma: float = field(metadata=bounds(ge=0))  #: adaptation rate of δ̂
+    a: float = field(metadata=bounds(gt=0))  #: observer gain L = a, 1/s
+    #: ε of sat(s/ε) / tanh(s/ε), in the unit of s (m/s or rad/s); unused with ``sign``.
+    boundary_width: float = field(metadata=bounds(gt=0))
+
+
+@dataclass(frozen=True, slots=True)
+class Gains:
+    x: ChannelGains
+    y: ChannelGains
+    z: ChannelGains
+    roll: ChannelGains
+    pitch: ChannelGains
+    yaw: ChannelGains
+
+    def of(self, channel: str) -> ChannelGains:
+        return getattr(self, channel)  # type: ignore[no-any-return]
+
+
+@dataclass(frozen=True, slots=True)
+class AdaptationConfig:
+    """Adaptive bound δ̂: paper law δ̂̇ = γ|s|, plus optional robust modifications.
+
+    With everything off this is exactly the paper's law. ``dead_zone``: no adaptation while
+    |s| < dead_zone. ``leakage``: σ-modification δ̂̇ = γ(|s| − σ δ̂). ``delta_max``: projection onto
+    [0, δ_max] (null: unbounded). ``freeze_on_saturation``: δ̂ held while the channel's input saturates.
+    """
+
+    dead_zone: float = field(metadata=bounds(ge=0))
+    leakage: float = field(metadata=bounds(ge=0))
+    delta_max: float | None = field(metadata=bounds(gt=0))
+    freeze_on_saturation: bool
+    initial: float = field(metadata=bounds(ge=0))
+
+
+@dataclass(frozen=True, slots=True)
+class FilterConfig:
+    """A critically damped second-order filter (ζ = 1) of natural frequency ω_n."""
+
+    enabled: bool
+    omega_n_rad_s: float = field(metadata=bounds(gt=0))
+
+
+@dataclass(frozen=True, slots=True)
+class LimitsConfig:
+    """Physical limits. ``enabled: false`` (paper variant) keeps only the NaN-safety guards.
+
+    A null limit is taken from the vehicle model: thrust from ``max_thrust_n``; u2, u3 from one
+    rotor's full thrust (``max_thrust_n/4``); u4 from the drag ratio ``d/b · max_thrust_n/2``.
+    """
+
+    enabled: bool
+    min_thrust_n: float = field(metadata=bounds(ge=0))
+    max_thrust_n: float | None = field(metadata=bounds(gt=0))
+    max_tilt_rad: float = field(metadata=bounds(gt=0, lt=math.pi / 2))
+    max_roll_rate_rad_s: float = field(metadata=bounds(gt=0))
+    max_pitch_rate_rad_s: float = field(metadata=bounds(gt=0))
+    max_yaw_rate_rad_s: float = field(metadata=bounds(gt=0))
+    max_u_roll_pitch_n: float | None = field(metadata=bounds(gt=0))
+    max_u_yaw_n_m: float | None = field(metadata=bounds(gt=0))
+
+
+@dataclass(frozen=True, slots=True)
+class PidConfig:
+    """Cascaded baseline in the style of PX4 mc_pos_control + mc_att_control + mc_rate_control.
+
+    Position P → velocity PID → acceleration → thrust vector (tilt-limited) → attitude P →
+    body-rate PID → angular acceleration × inertia. Outer-loop values are PX4's defaults
+    (MPC_XY_P, MPC_XY_VEL_*_ACC, MPC_Z_*, MC_*_P); the rate loop is in physical units.
+    """
+
+    pos_p_xy: float = field(metadata=bounds(ge=0))  #: MPC_XY_P, 1/s
+    pos_p_z: float = field(metadata=bounds(ge=0))  #: MPC_Z_P, 1/s
+    vel_p_xy: float = field(metadata=bounds(ge=0))  #: MPC_XY_VEL_P_ACC, 1/s
+    vel_i_xy: float = field(metadata=bounds(ge=0))  #: MPC_XY_VEL_I_ACC, 1/s²
+    vel_d_xy: float = field(metadata=bounds(ge=0))  #: MPC_XY_VEL_D_ACC, -
+    vel_p_z: float = field(metadata=bounds(ge=0))  #: MPC_Z_VEL_P_ACC
+    vel_i_z: float = field(metadata=bounds(ge=0))  #: MPC_Z_VEL_I_ACC
+    vel_d_z: float = field(metadata=bounds(ge=0))  #: MPC_Z_VEL_D_ACC
+    max_vel_xy_m_s: float = field(metadata=bounds(gt=0))  #: MPC_XY_VEL_MAX
+    max_vel_up_m_s: float = field(metadata=bounds(gt=0))  #: MPC_Z_VEL_MAX_UP
+    max_vel_down_m_s: float = field(metadata=bounds(gt=0))  #: MPC_Z_VEL_MAX_DN
+    max_int_acc_m_s2: float = field(metadata=bounds(gt=0))  #: velocity-integrator clamp
+    att_p_roll_pitch: float = field(metadata=bounds(gt=0))  #: MC_ROLL_P / MC_PITCH_P, 1/s
+    att_p_yaw: float = field(metadata=bounds(gt=0))  #: MC_YAW_P, 1/s
+    rate_p_roll_pitch: float = field(metadata=bounds(ge=0))  #: rad/s² per rad/s
+    rate_i_roll_pitch: float = field(metadata=bounds(ge=0))  #: rad/s² per rad
+    rate_d_roll_pitch: float = field(metadata=bounds(ge=0))  #: rad/s² per rad/s²
+    rate_p_yaw: float = field(metadata=bounds(ge=0))
+    rate_i_yaw: float = field(metadata=bounds(ge=0))
+    max_rate_int_rad_s2: float = field(metadata=bounds(gt=0))
+
+
+@dataclass(frozen=True, slots=True)
+class ControllerConfig:
+    """Everything a controller needs; ``model`` is the controller's belief about the vehicle."""
+
+    variant: Variant
+    ndo_enabled: bool
+    switching: Literal["sign", "sat", "tanh"]
+    gains: Gains
+    adaptation: AdaptationConfig
+    #: Shapes φd, θd into value, rate and acceleration for the attitude channels (ndo-sbc.md §6.1).
+    command_filter: FilterConfig
+    #: Shapes step references r into r, ṙ, r̈ (ndo-sbc.md §6.7); off: references used as given.
+    prefilter: FilterConfig
+    limits: LimitsConfig
+    #: Normalized thrust from u1: ``hover`` = hover_throttle·u1/(m g) (PX4's own map), ``max`` = u1/T_max.
+    thrust_model: Literal["hover", "max"]
+    pid: PidConfig
+    model: VehicleParams
+
+    def __post_init__(self) -> None:
+        if not self.command_filter.enabled:
+            raise ValueError("command_filter.enabled must be true: the attitude channels need φd, θd "
+                             "derivatives, which only the command filter provides")

@@ -1,0 +1,89 @@
+"""Vehicle parameters shared by the plants and by the controller's model of the vehicle.
+
+The same dataclass describes the *plant* (what is simulated) and the controller's *model* of it
+(what the law believes), so model mismatch is a matter of configuration. Symbols follow the paper
+(eq. 1, Table 1): ``b`` is the rotor thrust coefficient, ``d`` the rotor drag-torque coefficient.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from offboard.conf import CONFIG_DIR, ConfigError, bounds
+
+
+@dataclass(frozen=True, slots=True)
+class VehicleParams:
+    """Rigid-body, rotor and thrust-map parameters (SI units, paper's frame: z up)."""
+
+    name: str
+    mass_kg: float = field(metadata=bounds(gt=0))
+    arm_length_m: float = field(metadata=bounds(gt=0))
+    #: b: rotor thrust per squared rotor speed, N/(rad/s)².
+    thrust_coeff_n_per_rad2_s2: float = field(metadata=bounds(gt=0))
+    #: d: rotor drag torque per squared rotor speed, N·m/(rad/s)².
+    drag_coeff_n_m_per_rad2_s2: float = field(metadata=bounds(gt=0))
+    ixx_kg_m2: float = field(metadata=bounds(gt=0))
+    iyy_kg_m2: float = field(metadata=bounds(gt=0))
+    izz_kg_m2: float = field(metadata=bounds(gt=0))
+    #: Jr: rotor + propeller inertia about the rotor axis, kg·m².
+    rotor_inertia_kg_m2: float = field(metadata=bounds(ge=0))
+    gravity_m_s2: float = field(metadata=bounds(gt=0))
+    #: Collective thrust at full throttle (normalized thrust 1), N.
+    max_thrust_n: float = field(metadata=bounds(gt=0))
+    #: Normalized thrust that holds hover (PX4's MPC_THR_HOVER), 0..1.
+    hover_throttle: float = field(metadata=bounds(gt=0, lt=1))
+
+    def __post_init__(self) -> None:
+        if self.max_thrust_n <= self.weight_n:
+            raise ValueError(f"max_thrust_n ({self.max_thrust_n} N) must exceed the weight "
+                             f"m·g = {self.weight_n:.3f} N or the vehicle cannot hover")
+
+    @property
+    def weight_n(self) -> float:
+        return self.mass_kg * self.gravity_m_s2
+
+    # Paper eq. 1 coefficients.
+    @property
+    def a1(self) -> float:
+        return (self.iyy_kg_m2 - self.izz_kg_m2) / self.ixx_kg_m2
+
+    @property
+    def a2(self) -> float:
+        return self.rotor_inertia_kg_m2 / self.ixx_kg_m2
+
+    @property
+    def a3(self) -> float:
+        return (self.izz_kg_m2 - self.ixx_kg_m2) / self.iyy_kg_m2
+
+    @property
+    def a4(self) -> float:
+        return -self.rotor_inertia_kg_m2 / self.iyy_kg_m2
+
+    @property
+    def a5(self) -> float:
+        return (self.ixx_kg_m2 - self.iyy_kg_m2) / self.izz_kg_m2
+
+    @property
+    def b1(self) -> float:
+        return self.arm_length_m / self.ixx_kg_m2
+
+    @property
+    def b2(self) -> float:
+        return self.arm_length_m / self.iyy_kg_m2
+
+    @property
+    def b3(self) -> float:
+        return 1.0 / self.izz_kg_m2
+
+
+def vehicle_file(name_or_path: str) -> Path:
+    """Resolve a vehicle name (``paper-quad``) or a path to its YAML file."""
+    if name_or_path.endswith((".yaml", ".yml")) or "/" in name_or_path:
+        return Path(name_or_path)
+    path = CONFIG_DIR / "vehicles" / f"{name_or_path}.yaml"
+    if not path.exists():
+        known = sorted(p.stem for p in (CONFIG_DIR / "vehicles").glob("*.yaml"))
+        raise ConfigError(f"vehicle {name_or_path!r}: no file {path} (known vehicles: {', '.join(known)})")
+    return path

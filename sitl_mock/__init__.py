@@ -1,0 +1,1 @@
+"""Simulated vehicles: the paper's plant, shared disturbance models, and (later) the MAVLink mock."""
