@@ -15,6 +15,7 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import math
+import re
 import types
 import typing
 from collections.abc import Mapping
@@ -114,7 +115,7 @@ class Layers:
 
     def source_of(self, dotted: str) -> str:
         """The source that set *dotted* (or the nearest parent), for error messages."""
-        parts = dotted.split(".")
+        parts = re.sub(r"\[\d+\]", "", dotted).split(".")
         while parts:
             key = ".".join(parts)
             if key in self.origin:
@@ -231,7 +232,7 @@ def _check_bounds(number: float, meta: Mapping[str, Any], path: str, layers: Lay
 def _kind_of(cls: type) -> str | None:
     hints = typing.get_type_hints(cls)
     kind = hints.get("kind")
-    if kind is not None and get_origin(kind) is Literal and len(get_args(kind)) == 1:
+    if kind is not None and get_origin(kind) is Literal:
         return typing.cast(str, get_args(kind)[0])
     return None
 

@@ -37,7 +37,7 @@ limits:
   max_u_yaw_n_m: null           # null: d/b * max_thrust_n / 2
 thrust_model: hover             # normalized = hover_throttle * u1 / (m g), as PX4 does
 pid:
-  # PX4 v1.15 defaults for the outer loops; the rate loop in physical units (rad/s^2 per rad/s).
+  # PX4 defaults (mc_pos_control, mc_att_control params) for the outer loops; the rate loop in physical units (rad/s^2 per rad/s).
   pos_p_xy: 0.95                # MPC_XY_P
   pos_p_z: 1.0                  # MPC_Z_P
   vel_p_xy: 1.8                 # MPC_XY_VEL_P_ACC

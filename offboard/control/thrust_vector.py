@@ -19,7 +19,7 @@ _MIN_COS = 1e-9
 def virtual_inputs(roll_rad: float, pitch_rad: float, yaw_rad: float) -> tuple[float, float]:
     """(ux, uy) realized by an attitude (paper eq. 2, forward)."""
     cr, sr = math.cos(roll_rad), math.sin(roll_rad)
-    cp, sp = math.cos(pitch_rad), math.sin(pitch_rad)
+    sp = math.sin(pitch_rad)
     cy, sy = math.cos(yaw_rad), math.sin(yaw_rad)
     return cr * sp * cy + sr * sy, cr * sp * sy - sr * cy
 
