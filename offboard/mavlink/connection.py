@@ -1,0 +1,174 @@
+"""An asyncio MAVLink connection in the spirit of MAVSDK-Python.
+
+    async with MavConnection("udpin:0.0.0.0:14540", system_id=1, component_id=191) as conn:
+        async for msg in conn.subscribe({"ATTITUDE"}):
+            ...
+        conn.send(conn.mav.heartbeat_encode(...))
+
+One reader task decodes every chunk and hands each message to the subscriptions that want it.
+A subscription is a bounded queue: when a consumer falls behind, its oldest messages are dropped
+and counted (``Subscription.dropped``), never buffered without bound. Raw chunks can be tapped
+(``on_chunk``) for recording exactly what was received. Leaving the ``async with`` block cancels
+the reader, ends every subscription's iteration and closes the socket.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import collections
+import contextlib
+from collections.abc import AsyncIterator, Callable, Iterable
+from typing import Any
+
+from offboard.mavlink.codec import MavCodec, MAVLinkMessage
+from offboard.mavlink.transport import Chunk, Transport, make_transport
+from offboard.mavlink.url import Endpoint, parse_url
+
+
+class Subscription:
+    """Messages of some types, in arrival order; iterate with ``async for``."""
+
+    def __init__(self, conn: MavConnection, types: frozenset[str] | None,
+                 predicate: Callable[[MAVLinkMessage], bool] | None, maxsize: int) -> None:
+        self._conn = conn
+        self.types = types
+        self.predicate = predicate
+        self._queue: collections.deque[MAVLinkMessage] = collections.deque()
+        self._max = maxsize
+        self._event = asyncio.Event()
+        self.dropped = 0
+        self.closed = False
+
+    def _offer(self, msg: MAVLinkMessage) -> None:
+        if self.types is not None and msg.get_type() not in self.types:
+            return
+        if self.predicate is not None and not self.predicate(msg):
+            return
+        if len(self._queue) >= self._max:
+            self._queue.popleft()
+            self.dropped += 1
+        self._queue.append(msg)
+        self._event.set()
+
+    def close(self) -> None:
+        self.closed = True
+        self._event.set()
+        self._conn._subs.discard(self)
+
+    async def get(self, timeout_s: float | None = None) -> MAVLinkMessage:
+        """The next message; TimeoutError after *timeout_s* (wall clock); ConnectionError once closed."""
+        async with asyncio.timeout(timeout_s):
+            while not self._queue:
+                if self.closed:
+                    raise ConnectionError("subscription closed")
+                self._event.clear()
+                await self._event.wait()
+        return self._queue.popleft()
+
+    def get_nowait(self) -> MAVLinkMessage | None:
+        return self._queue.popleft() if self._queue else None
+
+    def __aiter__(self) -> AsyncIterator[MAVLinkMessage]:
+        return self._iterate()
+
+    async def _iterate(self) -> AsyncIterator[MAVLinkMessage]:
+        try:
+            while True:
+                try:
+                    yield await self.get()
+                except ConnectionError:
+                    return
+        finally:
+            self.close()
+
+    def __enter__(self) -> Subscription:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class MavConnection:
+    """One MAVLink link: a transport, a codec, a reader task and subscriptions."""
+
+    def __init__(self, url: str | Endpoint, system_id: int, component_id: int,
+                 remotes: Iterable[tuple[str, int]] = (), queue_chunks: int = 4096) -> None:
+        self.endpoint = parse_url(url) if isinstance(url, str) else url
+        self.codec = MavCodec(system_id, component_id)
+        kwargs: dict[str, Any] = {"queue_chunks": queue_chunks}
+        if self.endpoint.scheme in ("udpin", "udpout"):
+            kwargs["remotes"] = tuple(remotes)
+        self.transport: Transport = make_transport(self.endpoint, **kwargs)
+        self._subs: set[Subscription] = set()
+        self._reader: asyncio.Task[None] | None = None
+        self.on_chunk: list[Callable[[Chunk], None]] = []
+        self.on_message: list[Callable[[MAVLinkMessage, Chunk], None]] = []
+
+    @property
+    def mav(self) -> Any:
+        """pymavlink's encoder object: ``conn.mav.heartbeat_encode(...)`` builds a message."""
+        return self.codec.mav
+
+    async def __aenter__(self) -> MavConnection:
+        await self.open()
+        return self
+
+    async def __aexit__(self, *exc: object) -> None:
+        await self.close()
+
+    async def open(self) -> None:
+        await self.transport.open()
+        self._reader = asyncio.get_running_loop().create_task(self._read(), name=f"mavlink reader {self.endpoint}")
+
+    async def close(self) -> None:
+        if self._reader is not None:
+            self._reader.cancel()
+            with contextlib.suppress(asyncio.CancelledError, Exception):
+                await self._reader
+            self._reader = None
+        for sub in list(self._subs):
+            sub.close()
+        self.transport.close()
+
+    @property
+    def failed(self) -> BaseException | None:
+        return self.transport.error
+
+    async def _read(self) -> None:
+        try:
+            while True:
+                chunk = await self.transport.recv()
+                self.dispatch(chunk)
+        except ConnectionError:
+            for sub in list(self._subs):
+                sub.close()
+
+    def dispatch(self, chunk: Chunk) -> list[MAVLinkMessage]:
+        """Decode *chunk* and deliver its messages (also used by tests to inject bytes)."""
+        for tap in self.on_chunk:
+            tap(chunk)
+        msgs = self.codec.decode(chunk.data, chunk.datagram)
+        for msg in msgs:
+            for hook in self.on_message:
+                hook(msg, chunk)
+            for sub in list(self._subs):
+                sub._offer(msg)
+        return msgs
+
+    def subscribe(self, types: Iterable[str] | None = None,
+                  predicate: Callable[[MAVLinkMessage], bool] | None = None, maxsize: int = 256) -> Subscription:
+        sub = Subscription(self, frozenset(types) if types is not None else None, predicate, maxsize)
+        self._subs.add(sub)
+        return sub
+
+    def send(self, msg: MAVLinkMessage) -> bytes:
+        """Encode and send *msg* now; returns the frame (for recording). Never blocks or raises on I/O."""
+        frame = self.codec.encode(msg)
+        self.transport.send(frame)
+        return frame
+
+    async def wait_for(self, types: Iterable[str], predicate: Callable[[MAVLinkMessage], bool] | None = None,
+                       timeout_s: float = 5.0) -> MAVLinkMessage:
+        """The next message of *types* satisfying *predicate*; TimeoutError after *timeout_s* (wall)."""
+        with self.subscribe(types, predicate, maxsize=16) as sub:
+            return await sub.get(timeout_s)

@@ -1,0 +1,327 @@
+"""asyncio transports for MAVLink: UDP (in/out, with fixed remotes), TCP (client/server), serial.
+
+Every transport delivers *chunks* — a UDP datagram or a piece of a byte stream — through
+:meth:`Transport.recv` from a bounded queue. A flood never grows memory: when the queue is full the
+**oldest** chunk is dropped (telemetry: newest wins) and counted in ``stats.dropped_in``.
+:meth:`Transport.send` never blocks; a send that cannot go out (no peer yet, socket error) is
+counted, not raised, so a dead link cannot stall a control loop.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import collections
+import contextlib
+import socket
+import threading
+import time
+from dataclasses import dataclass
+
+from offboard.mavlink.url import Endpoint, UrlError
+
+DEFAULT_QUEUE_CHUNKS = 4096
+
+
+@dataclass
+class TransportStats:
+    chunks_in: int = 0
+    bytes_in: int = 0
+    dropped_in: int = 0
+    chunks_out: int = 0
+    bytes_out: int = 0
+    send_errors: int = 0
+    no_peer: int = 0
+
+
+@dataclass(frozen=True, slots=True)
+class Chunk:
+    data: bytes
+    #: time.monotonic() at receipt, s.
+    rx_time_s: float
+    #: True for a UDP datagram (a parser may drop a partial frame at its end).
+    datagram: bool
+    peer: object = None
+
+
+class Transport:
+    """Base class: the bounded receive queue and the counters."""
+
+    def __init__(self, endpoint: Endpoint, queue_chunks: int = DEFAULT_QUEUE_CHUNKS) -> None:
+        self.endpoint = endpoint
+        self.stats = TransportStats()
+        self._queue: collections.deque[Chunk] = collections.deque()
+        self._max = queue_chunks
+        self._ready = asyncio.Event()
+        self._closed = False
+        self.error: BaseException | None = None
+
+    def _push(self, data: bytes, datagram: bool, peer: object = None) -> None:
+        if self._closed:
+            return
+        self.stats.chunks_in += 1
+        self.stats.bytes_in += len(data)
+        if len(self._queue) >= self._max:
+            self._queue.popleft()
+            self.stats.dropped_in += 1
+        self._queue.append(Chunk(data, time.monotonic(), datagram, peer))
+        self._ready.set()
+
+    def _fail(self, exc: BaseException) -> None:
+        self.error = exc
+        self._ready.set()
+
+    async def recv(self) -> Chunk:
+        """The next chunk; raises ConnectionError once the transport failed or closed."""
+        while not self._queue:
+            if self._closed or self.error is not None:
+                raise ConnectionError(f"{self.endpoint}: {self.error or 'closed'}")
+            self._ready.clear()
+            await self._ready.wait()
+        return self._queue.popleft()
+
+    def recv_nowait(self) -> Chunk | None:
+        return self._queue.popleft() if self._queue else None
+
+    async def open(self) -> None:
+        raise NotImplementedError
+
+    def send(self, data: bytes) -> None:
+        raise NotImplementedError
+
+    def close(self) -> None:
+        self._closed = True
+        self._ready.set()
+
+    @property
+    def has_peer(self) -> bool:
+        return True
+
+
+class _UdpProtocol(asyncio.DatagramProtocol):
+    def __init__(self, owner: UdpTransport) -> None:
+        self.owner = owner
+
+    def datagram_received(self, data: bytes, addr: tuple) -> None:  # type: ignore[override]
+        self.owner._on_datagram(data, addr)
+
+    def error_received(self, exc: Exception) -> None:
+        # ICMP port unreachable and friends: the peer is not there (yet). Count, keep going.
+        self.owner.stats.send_errors += 1
+
+
+class UdpTransport(Transport):
+    """UDP. ``udpin`` binds the endpoint and replies to recent senders; ``udpout`` sends to it.
+
+    *remotes* are extra fixed destinations (the mock sends to 127.0.0.1:14540 like PX4 SITL
+    whether or not anybody has spoken to it yet). Senders seen within ``peer_timeout_s`` are
+    all served, so several clients can share one mock.
+    """
+
+    def __init__(self, endpoint: Endpoint, remotes: tuple[tuple[str, int], ...] = (),
+                 queue_chunks: int = DEFAULT_QUEUE_CHUNKS, peer_timeout_s: float = 5.0) -> None:
+        super().__init__(endpoint, queue_chunks)
+        self._remotes = tuple(remotes)
+        self._peers: dict[tuple, float] = {}
+        self._peer_timeout = peer_timeout_s
+        self._udp: asyncio.DatagramTransport | None = None
+
+    async def open(self) -> None:
+        loop = asyncio.get_running_loop()
+        ep = self.endpoint
+        family = socket.AF_INET6 if ":" in ep.host else socket.AF_INET
+        try:
+            if ep.scheme == "udpin":
+                self._udp, _ = await loop.create_datagram_endpoint(
+                    lambda: _UdpProtocol(self), local_addr=(ep.host, ep.port), family=family)
+            elif ep.scheme == "udpout":
+                local = "::" if family == socket.AF_INET6 else "0.0.0.0"
+                self._udp, _ = await loop.create_datagram_endpoint(
+                    lambda: _UdpProtocol(self), local_addr=(local, 0), family=family)
+                self._remotes = ((ep.host, ep.port), *self._remotes)
+            else:
+                raise UrlError(f"{ep}: not a UDP endpoint")
+        except OSError as exc:
+            raise ConnectionError(f"{ep}: cannot open UDP socket: {exc.strerror or exc}") from None
+
+    @property
+    def local_address(self) -> tuple:
+        assert self._udp is not None
+        return self._udp.get_extra_info("sockname")  # type: ignore[no-any-return]
+
+    def _on_datagram(self, data: bytes, addr: tuple) -> None:
+        self._peers[addr[:2]] = time.monotonic()
+        self._push(data, True, addr[:2])
+
+    @property
+    def has_peer(self) -> bool:
+        return bool(self._remotes) or bool(self._live_peers())
+
+    def _live_peers(self) -> list[tuple]:
+        now = time.monotonic()
+        stale = [p for p, t in self._peers.items() if now - t > self._peer_timeout]
+        for p in stale:
+            del self._peers[p]
+        return list(self._peers)
+
+    def send(self, data: bytes) -> None:
+        if self._udp is None or self._closed:
+            self.stats.send_errors += 1
+            return
+        targets = list(dict.fromkeys([*self._remotes, *self._live_peers()]))
+        if not targets:
+            self.stats.no_peer += 1
+            return
+        for addr in targets:
+            try:
+                self._udp.sendto(data, addr)
+            except OSError:
+                self.stats.send_errors += 1
+                continue
+            self.stats.chunks_out += 1
+            self.stats.bytes_out += len(data)
+
+    def close(self) -> None:
+        super().close()
+        if self._udp is not None:
+            self._udp.close()
+
+
+class _StreamPeer:
+    def __init__(self, owner: Transport, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
+        self.writer = writer
+        self.task = asyncio.get_running_loop().create_task(self._pump(owner, reader))
+
+    async def _pump(self, owner: Transport, reader: asyncio.StreamReader) -> None:
+        try:
+            while True:
+                data = await reader.read(65536)
+                if not data:
+                    break
+                owner._push(data, False, self)
+        except (ConnectionError, OSError):
+            pass
+        finally:
+            owner._peer_gone(self)  # type: ignore[attr-defined]
+
+
+class TcpTransport(Transport):
+    """``tcp`` connects to a server (one peer); ``tcpin`` serves any number of clients."""
+
+    #: A client that cannot take this much queued output is cut off rather than buffered forever.
+    MAX_WRITE_BUFFER = 1 << 20
+
+    def __init__(self, endpoint: Endpoint, queue_chunks: int = DEFAULT_QUEUE_CHUNKS) -> None:
+        super().__init__(endpoint, queue_chunks)
+        self._peers: list[_StreamPeer] = []
+        self._server: asyncio.base_events.Server | None = None
+
+    async def open(self) -> None:
+        ep = self.endpoint
+        try:
+            if ep.scheme == "tcp":
+                reader, writer = await asyncio.wait_for(asyncio.open_connection(ep.host, ep.port), 10.0)
+                self._peers.append(_StreamPeer(self, reader, writer))
+            elif ep.scheme == "tcpin":
+                self._server = await asyncio.start_server(self._on_client, ep.host, ep.port)
+            else:
+                raise UrlError(f"{ep}: not a TCP endpoint")
+        except (TimeoutError, OSError) as exc:
+            raise ConnectionError(f"{ep}: cannot connect: {getattr(exc, 'strerror', None) or exc!r}") from None
+
+    async def _on_client(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
+        self._peers.append(_StreamPeer(self, reader, writer))
+
+    def _peer_gone(self, peer: _StreamPeer) -> None:
+        if peer in self._peers:
+            self._peers.remove(peer)
+        with contextlib.suppress(Exception):
+            peer.writer.close()
+        if self.endpoint.scheme == "tcp":
+            self._fail(ConnectionError("connection closed by the peer"))
+
+    @property
+    def has_peer(self) -> bool:
+        return bool(self._peers)
+
+    def send(self, data: bytes) -> None:
+        if not self._peers:
+            self.stats.no_peer += 1
+            return
+        for peer in list(self._peers):
+            transport = peer.writer.transport
+            if transport.is_closing() or transport.get_write_buffer_size() > self.MAX_WRITE_BUFFER:
+                self.stats.send_errors += 1
+                peer.task.cancel()
+                continue
+            try:
+                peer.writer.write(data)
+            except (ConnectionError, OSError, RuntimeError):
+                self.stats.send_errors += 1
+                continue
+            self.stats.chunks_out += 1
+            self.stats.bytes_out += len(data)
+
+    def close(self) -> None:
+        super().close()
+        for peer in list(self._peers):
+            peer.task.cancel()
+            with contextlib.suppress(Exception):
+                peer.writer.close()
+        if self._server is not None:
+            self._server.close()
+
+
+class SerialTransport(Transport):
+    """A serial port through pyserial; a reader thread feeds the queue (pyserial blocks)."""
+
+    def __init__(self, endpoint: Endpoint, queue_chunks: int = DEFAULT_QUEUE_CHUNKS) -> None:
+        super().__init__(endpoint, queue_chunks)
+        self._port: object = None
+        self._thread: threading.Thread | None = None
+
+    async def open(self) -> None:
+        try:
+            import serial  # type: ignore[import-untyped]
+        except ImportError:
+            raise ConnectionError("serial links need pyserial: pip install pyserial") from None
+        try:
+            self._port = serial.Serial(self.endpoint.device, self.endpoint.baud, timeout=0.05)
+        except (OSError, ValueError, serial.SerialException) as exc:
+            raise ConnectionError(f"{self.endpoint}: cannot open: {exc}") from None
+        loop = asyncio.get_running_loop()
+
+        def reader() -> None:
+            port = self._port
+            while not self._closed:
+                try:
+                    data = port.read(4096)  # type: ignore[attr-defined]
+                except Exception as exc:
+                    loop.call_soon_threadsafe(self._fail, exc)
+                    return
+                if data:
+                    loop.call_soon_threadsafe(self._push, bytes(data), False)
+
+        self._thread = threading.Thread(target=reader, name=f"serial {self.endpoint.device}", daemon=True)
+        self._thread.start()
+
+    def send(self, data: bytes) -> None:
+        try:
+            self._port.write(data)  # type: ignore[attr-defined]
+        except Exception:
+            self.stats.send_errors += 1
+            return
+        self.stats.chunks_out += 1
+        self.stats.bytes_out += len(data)
+
+    def close(self) -> None:
+        super().close()
+        with contextlib.suppress(Exception):
+            self._port.close()  # type: ignore[attr-defined]
+
+
+def make_transport(endpoint: Endpoint, **kwargs: object) -> Transport:
+    if endpoint.scheme in ("udpin", "udpout"):
+        return UdpTransport(endpoint, **kwargs)  # type: ignore[arg-type]
+    if endpoint.scheme in ("tcp", "tcpin"):
+        return TcpTransport(endpoint, **kwargs)  # type: ignore[arg-type]
+    return SerialTransport(endpoint, **kwargs)  # type: ignore[arg-type]
