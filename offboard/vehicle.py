@@ -14,6 +14,37 @@ from offboard.conf import CONFIG_DIR, ConfigError, bounds
 
 
 @dataclass(frozen=True, slots=True)
+class RateControlGains:
+    """Body-rate PID of the mock's inner loop, PX4 ``mc_rate_control`` style, per FRD axis.
+
+    Each field is a (roll, pitch, yaw) triple about the body FRD axes. The output is a *normalized*
+    torque (−1..1 per axis, the mixer's input), so P and FF are in normalized torque per rad/s,
+    I in normalized torque per rad (per rad/s·s), D in normalized torque per rad/s². PX4 names:
+    MC_ROLLRATE_P/I/D/FF, MC_PITCHRATE_*, MC_YAWRATE_*, MC_RR/PR/YR_INT_LIM (with MC_*RATE_K = 1).
+    """
+
+    p: tuple[float, float, float] = field(metadata=bounds(ge=0))
+    i: tuple[float, float, float] = field(metadata=bounds(ge=0))
+    d: tuple[float, float, float] = field(metadata=bounds(ge=0))
+    ff: tuple[float, float, float] = field(default=(0.0, 0.0, 0.0), metadata=bounds(ge=0))
+    #: Integrator limit, normalized torque (PX4 MC_RR_INT_LIM etc., default 0.3).
+    int_lim: tuple[float, float, float] = field(default=(0.3, 0.3, 0.3), metadata=bounds(ge=0))
+
+
+@dataclass(frozen=True, slots=True)
+class Airframe:
+    """What the rigid-body mock (:mod:`sitl_mock.multirotor`) needs beyond :class:`VehicleParams`."""
+
+    #: First-order lag of each rotor's speed toward its commanded speed, s.
+    motor_time_constant_s: float = field(metadata=bounds(gt=0))
+    #: Linear aerodynamic drag per body FRD axis, N per m/s of air-relative velocity.
+    drag_coeff_frd_n_per_m_s: tuple[float, float, float] = field(metadata=bounds(ge=0))
+    rate_control: RateControlGains
+    #: Time the land-detector conditions must hold before ``landed`` (PX4 LNDMC_TRIG_TIME), s.
+    land_detect_time_s: float = field(default=1.0, metadata=bounds(ge=0))
+
+
+@dataclass(frozen=True, slots=True)
 class VehicleParams:
     """Rigid-body, rotor and thrust-map parameters (SI units, paper's frame: z up)."""
 
@@ -34,6 +65,8 @@ class VehicleParams:
     max_thrust_n: float = field(metadata=bounds(gt=0))
     #: Normalized thrust that holds hover (PX4's MPC_THR_HOVER), 0..1.
     hover_throttle: float = field(metadata=bounds(gt=0, lt=1))
+    #: Rigid-body mock airframe (motor lag, drag, rate-loop gains); None for the paper's plant only.
+    airframe: Airframe | None = None
 
     def __post_init__(self) -> None:
         if self.max_thrust_n <= self.weight_n:

@@ -1,0 +1,172 @@
+"""PX4-style body-rate PID and quad-X mixer: (thrust 0..1, rate setpoint FRD) → motor commands 0..1.
+
+:class:`RateControl` follows PX4 ``src/lib/rate_control/rate_control.cpp``::
+
+    τ = P ⊙ (ω_sp − ω) + ∫ − D ⊙ ω̇ + FF ⊙ ω_sp            (normalized torque, clipped to [−1, 1])
+    ∫ += i_factor · I ⊙ e · dt,  i_factor = max(0, 1 − (e / 400°/s)²),  |∫| ≤ int_lim
+
+with the integrator frozen while landed, and not driven further into a saturation the mixer reported
+on the previous step (PX4's ``control_allocator_status.unallocated_torque`` feedback). The D term acts
+on the measured angular acceleration, not on the error (no derivative kick on setpoint steps).
+
+:func:`mix_quad_x` is PX4's ``ControlAllocationSequentialDesaturation::mixAirmodeDisabled`` (MC_AIRMODE
+= 0) for the normalized quad-X matrix, motors in PX4 order (see :mod:`sitl_mock.multirotor`)::
+
+    motor   position      spin   roll      pitch     yaw   thrust
+    1       front-right   CCW    −1/√2     +1/√2     +1    1
+    2       rear-left     CCW    +1/√2     −1/√2     +1    1
+    3       front-left    CW     +1/√2     +1/√2     −1    1
+    4       rear-right    CW     −1/√2     −1/√2     −1    1
+
+Priorities when a motor saturates: thrust is only ever *reduced* (never raised to make room), then
+roll and pitch are scaled back, then yaw (allowed 15 % over the top), then thrust reduced again; the
+result is clipped to [0, 1].
+"""
+
+from __future__ import annotations
+
+import math
+
+from offboard.vehicle import RateControlGains
+
+Vec3 = tuple[float, float, float]
+Motors = tuple[float, float, float, float]
+#: Per-axis saturation seen by the mixer: +1 (more positive torque impossible), −1, or 0.
+Saturation = tuple[int, int, int]
+
+_S = math.sqrt(0.5)
+_NO_SATURATION: Saturation = (0, 0, 0)
+#: PX4 rate_control.cpp: the I gain fades out with the rate error, to half at 400 deg/s.
+_I_FADE_RAD_S = math.radians(400.0)
+#: PX4 mixYaw: yaw may push motors 15 % above the top before it is scaled back.
+_YAW_MARGIN = 0.15
+#: PX4 mc_rate_control: an axis is saturated when |unallocated torque| > FLT_EPSILON.
+_FLT_EPSILON = 1.1920929e-07
+
+# PX4 mix columns. The thrust column is negative because PX4's thrust setpoint is along body −z.
+_ROLL: Motors = (-_S, _S, _S, -_S)
+_PITCH: Motors = (_S, -_S, _S, -_S)
+_YAW: Motors = (1.0, 1.0, -1.0, -1.0)
+_THRUST_Z: Motors = (-1.0, -1.0, -1.0, -1.0)
+
+
+class RateControl:
+    """PID on body-rate error (FRD, rad/s) → normalized torque (−1..1 per axis)."""
+
+    __slots__ = ("_int", "_sat", "d", "ff", "i", "int_lim", "p")
+
+    def __init__(self, gains: RateControlGains) -> None:
+        self.p, self.i, self.d = gains.p, gains.i, gains.d
+        self.ff, self.int_lim = gains.ff, gains.int_lim
+        self._int = [0.0, 0.0, 0.0]
+        self._sat: Saturation = _NO_SATURATION
+
+    @property
+    def integral(self) -> Vec3:
+        """The integrator state, normalized torque per axis."""
+        return (self._int[0], self._int[1], self._int[2])
+
+    def reset_integral(self) -> None:
+        self._int = [0.0, 0.0, 0.0]
+
+    def set_saturation(self, saturation: Saturation) -> None:
+        """Mixer feedback for anti-windup: +1/−1 where more positive/negative torque was not achieved."""
+        self._sat = saturation
+
+    def update(self, rate_frd_rad_s: Vec3, rate_sp_frd_rad_s: Vec3, angular_accel_frd_rad_s2: Vec3,
+               dt_s: float, landed: bool) -> Vec3:
+        """One controller step; returns the normalized torque (roll, pitch, yaw), each in [−1, 1]."""
+        p, i, d, ff, lim, integ = self.p, self.i, self.d, self.ff, self.int_lim, self._int
+        out = [0.0, 0.0, 0.0]
+        for k in range(3):
+            sp = rate_sp_frd_rad_s[k]
+            e = sp - rate_frd_rad_s[k]
+            tq = p[k] * e + integ[k] - d[k] * angular_accel_frd_rad_s2[k] + ff[k] * sp
+            out[k] = -1.0 if tq < -1.0 else (1.0 if tq > 1.0 else tq)
+            if not landed:
+                s = self._sat[k]
+                if s > 0 and e > 0.0:  # do not wind further into a positive saturation
+                    e = 0.0
+                elif s < 0 and e < 0.0:
+                    e = 0.0
+                fade = e / _I_FADE_RAD_S
+                fade = 1.0 - fade * fade
+                if fade > 0.0:
+                    v = integ[k] + fade * i[k] * e * dt_s
+                    integ[k] = -lim[k] if v < -lim[k] else (lim[k] if v > lim[k] else v)
+        return (out[0], out[1], out[2])
+
+
+def _desaturation_gain(vec: Motors, u: list[float], u_max: float) -> float:
+    """PX4 computeDesaturationGain: the k that brings u + k·vec back inside [0, u_max] as far as possible.
+
+    Each motor out of range asks for k_i = (bound − u_i)/vec_i; the result is min(0, k_i) + max(0, k_i).
+    (PX4 skips motors with |vec_i| < 0.2; every quad-X entry is ≥ 1/√2.)
+    """
+    k_min = k_max = 0.0
+    for j in range(4):
+        a = u[j]
+        if a < 0.0:
+            k = -a / vec[j]
+        elif a > u_max:
+            k = (u_max - a) / vec[j]
+        else:
+            continue
+        if k < k_min:
+            k_min = k
+        if k > k_max:
+            k_max = k
+    return k_min + k_max
+
+
+def _desaturate(u: list[float], vec: Motors, increase_only: bool = False, u_max: float = 1.0) -> None:
+    """PX4 desaturateActuators (in place): one full correction, then half of the remaining one."""
+    if 0.0 <= u[0] <= u_max and 0.0 <= u[1] <= u_max and 0.0 <= u[2] <= u_max and 0.0 <= u[3] <= u_max:
+        return  # both gains would be 0
+    gain = _desaturation_gain(vec, u, u_max)
+    if increase_only and gain < 0.0:
+        return
+    u[0] += gain * vec[0]
+    u[1] += gain * vec[1]
+    u[2] += gain * vec[2]
+    u[3] += gain * vec[3]
+    gain = 0.5 * _desaturation_gain(vec, u, u_max)
+    u[0] += gain * vec[0]
+    u[1] += gain * vec[1]
+    u[2] += gain * vec[2]
+    u[3] += gain * vec[3]
+
+
+def mix_quad_x(roll: float, pitch: float, yaw: float, thrust: float) -> tuple[Motors, Saturation]:
+    """Normalized torques (−1..1) and collective thrust (0..1) → motor commands 0..1 (PX4 order).
+
+    Returns the commands and the per-axis saturation flags for :meth:`RateControl.set_saturation`.
+    """
+    r, q = roll * _S, pitch * _S
+    a1, a2, a3, a4 = thrust - r + q, thrust + r - q, thrust + r + q, thrust - r - q
+    u1, u2, u3, u4 = a1 + yaw, a2 + yaw, a3 - yaw, a4 - yaw
+    # Fast path: nothing saturates before or after adding yaw, so every PX4 desaturation is a no-op.
+    if (0.0 <= a1 <= 1.0 and 0.0 <= a2 <= 1.0 and 0.0 <= a3 <= 1.0 and 0.0 <= a4 <= 1.0
+            and 0.0 <= u1 <= 1.0 and 0.0 <= u2 <= 1.0 and 0.0 <= u3 <= 1.0 and 0.0 <= u4 <= 1.0):
+        return (u1, u2, u3, u4), _NO_SATURATION
+    u = [a1, a2, a3, a4]
+    _desaturate(u, _THRUST_Z, increase_only=True)  # only ever reduce thrust (airmode off)
+    _desaturate(u, _ROLL)
+    _desaturate(u, _PITCH)
+    u[0] += yaw
+    u[1] += yaw
+    u[2] -= yaw
+    u[3] -= yaw
+    _desaturate(u, _YAW, u_max=1.0 + _YAW_MARGIN)
+    _desaturate(u, _THRUST_Z, increase_only=True)
+    c1, c2, c3, c4 = (0.0 if x < 0.0 else (1.0 if x > 1.0 else x) for x in u)
+    # Achieved torque from the clipped commands: the mix columns are orthogonal, so each axis is the
+    # projection c·col / |col|² (|roll|² = |pitch|² = 2, |yaw|² = 4); unallocated = wanted − achieved.
+    sat = (_sign_eps(roll - _S * (-c1 + c2 + c3 - c4) * 0.5),
+           _sign_eps(pitch - _S * (c1 - c2 + c3 - c4) * 0.5),
+           _sign_eps(yaw - (c1 + c2 - c3 - c4) * 0.25))
+    return (c1, c2, c3, c4), sat
+
+
+def _sign_eps(unallocated: float) -> int:
+    return 1 if unallocated > _FLT_EPSILON else (-1 if unallocated < -_FLT_EPSILON else 0)
