@@ -9,6 +9,7 @@ from pathlib import Path
 
 from offboard import __version__
 from offboard.conf import ConfigError
+from offboard.mavlink.url import UrlError
 
 
 def _add_config_args(p: argparse.ArgumentParser, what: str) -> None:
@@ -29,11 +30,96 @@ def _cmd_paper(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_run(args: argparse.Namespace) -> int:
+    import asyncio
+
+    from offboard.daemon.config import load_daemon_settings
+    from offboard.daemon.mission import load_mission
+    from offboard.daemon.runner import run_daemon
+    from offboard.mavlink.url import parse_url
+
+    parse_url(args.connect)  # a bad URL is a clear error before anything starts
+    sets = list(args.sets)
+    if args.autopilot:
+        sets.append(f"daemon.autopilot={args.autopilot}")
+    if args.sysid is not None:
+        sets.append(f"daemon.sysid={args.sysid}")
+    settings = load_daemon_settings(args.config, sets)
+    mission = load_mission(args.mission)
+    return asyncio.run(run_daemon(settings, mission, args.connect))
+
+
 def _cmd_bench(args: argparse.Namespace) -> int:
     from offboard.bench import run_bench
 
     run_bench(Path(args.out) if args.out else None, quick=args.quick)
     return 0
+
+
+def _bad_input(exc: Exception) -> int:
+    print(f"offboard: error: {exc}", file=sys.stderr)
+    return 2
+
+
+def _problems(report: dict[str, object]) -> int:
+    """Warn on stderr about damaged / unusable input; exit code 2 if there was any."""
+    problems = list(report.get("problems") or [])  # type: ignore[call-overload]
+    for p in problems:
+        print(f"offboard: warning: {p}", file=sys.stderr)
+    if problems:
+        print("offboard: the input is damaged or incomplete; whatever could be read was used (exit code 2)",
+              file=sys.stderr)
+    return 2 if problems else 0
+
+
+def _cmd_info(args: argparse.Namespace) -> int:
+    from offboard.info import format_info, info_json, log_info
+    from offboard.recording.reader import LogError
+
+    try:
+        d = log_info(args.log)
+    except LogError as exc:
+        return _bad_input(exc)
+    print(info_json(d) if args.json else format_info(d))
+    return _problems(d)
+
+
+def _cmd_replay(args: argparse.Namespace) -> int:
+    from offboard.recording.reader import LogError
+    from offboard.replay import format_summary, run_replay
+
+    try:
+        report = run_replay(args.log, config=args.config, sets=args.sets, out=args.out, gap_s=args.gap_s,
+                            rate_hz=args.rate_hz, sysid=args.sysid)
+    except LogError as exc:
+        return _bad_input(exc)
+    print(format_summary(report))
+    return _problems(report)
+
+
+def _cmd_plot(args: argparse.Namespace) -> int:
+    from offboard.plots import plots_available, write_figures
+    from offboard.recording.reader import LogError
+    from offboard.recording.series import recording_series
+    from offboard.replay import detect_format
+
+    try:
+        if detect_format(args.log) != "mcap":
+            raise LogError(f"{args.log}: offboard plot reads MCAP recordings; replay a .tlog/.ulg first "
+                           "(offboard replay LOG --out OUT.mcap) and plot OUT.mcap")
+        series, rec = recording_series(args.log)
+    except LogError as exc:
+        return _bad_input(exc)
+    if not series:
+        rec.problems.append("no /vehicle/state or /control/signals messages: nothing to plot")
+        return _problems({"problems": rec.problems})
+    if not plots_available():
+        print("offboard: error: matplotlib is not installed (pip install -e '.[plot]')", file=sys.stderr)
+        return 1
+    written = write_figures(series, args.out, title=f"({Path(args.log).name})")
+    for p in written:
+        print(p)
+    return _problems({"problems": rec.problems})
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -49,10 +135,44 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     p.set_defaults(func=_cmd_paper)
 
+    p = sub.add_parser("run", help="fly a mission with the NDO-SBC law on a SITL or a vehicle")
+    p.add_argument("--connect", metavar="URL", default="udpin:0.0.0.0:14540",
+                   help="udpin:HOST:PORT | udpout:HOST:PORT | tcp:HOST:PORT | serial:DEV:BAUD "
+                        "(default udpin:0.0.0.0:14540, where PX4 SITL sends)")
+    p.add_argument("--autopilot", choices=["auto", "px4", "ardupilot"], help="default: from the HEARTBEAT")
+    p.add_argument("--sysid", type=int, help="target system id (default: the first autopilot heard)")
+    p.add_argument("--mission", metavar="FILE", default="paper-hover", help="config/missions name or file")
+    p.add_argument("--config", metavar="FILE", help="daemon config file on top of config/daemon/defaults.yaml")
+    p.add_argument("--set", dest="sets", metavar="K=V", action="append", default=[],
+                   help="override a dotted key, e.g. --set daemon.rate_hz=250")
+    p.set_defaults(func=_cmd_run)
+
     p = sub.add_parser("bench", help="measure controller and simulation speed, write bench.json")
     p.add_argument("--out", metavar="DIR", help="folder for bench.json (default: print only)")
     p.add_argument("--quick", action="store_true", help="fewer repetitions (for tests)")
     p.set_defaults(func=_cmd_bench)
+
+    p = sub.add_parser("info", help="channels, counts, duration, configuration, events of a .mcap/.tlog/.ulg")
+    p.add_argument("log", metavar="LOG")
+    p.add_argument("--json", action="store_true", help="print everything as JSON")
+    p.set_defaults(func=_cmd_info)
+
+    p = sub.add_parser("replay", help="replay a recording exactly (.mcap) or run the law open-loop on a .tlog/.ulg")
+    p.add_argument("log", metavar="LOG")
+    p.add_argument("--config", metavar="FILE", help="daemon config file (for .mcap: on top of the recorded one)")
+    p.add_argument("--set", dest="sets", metavar="K=V", action="append", default=[],
+                   help="override a dotted key, VALUE parsed as YAML (repeatable), e.g. --set controller.gains.x.c=2")
+    p.add_argument("--out", metavar="OUT.mcap", help="output recording (default runs/replay-<log>-<time>/replay.mcap); "
+                   "replay.json goes beside it")
+    p.add_argument("--gap-s", type=float, default=0.5, help="tlog/ulg: a gap longer than this resets the law")
+    p.add_argument("--rate-hz", type=float, default=100.0, help="ulg: rate of the common time base")
+    p.add_argument("--sysid", type=int, help="tlog: the vehicle's system id (default: first autopilot heard)")
+    p.set_defaults(func=_cmd_replay)
+
+    p = sub.add_parser("plot", help="PNG figures from a recorded or replayed .mcap")
+    p.add_argument("log", metavar="LOG")
+    p.add_argument("--out", metavar="DIR", required=True, help="folder for the figures")
+    p.set_defaults(func=_cmd_plot)
     return parser
 
 
@@ -61,7 +181,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.func(args))
-    except ConfigError as exc:
+    except (ConfigError, UrlError) as exc:
         print(f"offboard: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

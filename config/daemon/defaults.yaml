@@ -1,0 +1,34 @@
+# Offboard daemon defaults (`offboard run`, `offboard demo`). Override with --config FILE / --set.
+vehicle: quad-x                  # config/vehicles/<name>.yaml: the controller's model of the vehicle
+daemon:
+  rate_hz: 100.0                 # control loop rate (tested up to 500 Hz)
+  telemetry_rate_hz: null        # ATTITUDE + LOCAL_POSITION_NED rate requested; null = rate_hz
+  autopilot: auto                # auto | px4 | ardupilot (auto: from the HEARTBEAT)
+  sysid: null                    # target system; null = the first autopilot heard
+  connect_timeout_s: 15.0        # wait this long for an autopilot HEARTBEAT
+  estimate_timeout_s: 90.0       # wait this long for attitude + position (ArduPilot EKF: 20-40 s)
+  stale_after_s: 0.3             # telemetry older than this stops the law and hands over
+  heartbeat_lost_s: 3.0          # no vehicle HEARTBEAT for this long: the vehicle stopped answering
+  stream_preroll_s: 1.0          # setpoints streamed before asking for OFFBOARD (PX4 needs a live stream)
+  arm_timeout_s: 60.0            # keep retrying arming this long while the vehicle is not ready
+  handover: hold                 # hold | land: what the daemon asks for when it stops the law
+  mode_confirm_timeout_s: 5.0    # a requested mode must show in the HEARTBEAT within this time
+  landing_timeout_s: 120.0
+  lockstep_wait_wall_s: 2.0
+  takeoff_altitude_m: 1.5        # climb vertically this much (holding x, y, yaw) before the mission      # lockstep: longest wall-clock wait for the vehicle's next frame
+  geofence:                      # box in the local ENU frame (x east, y north, z up), m
+    min_enu_m: [-100.0, -100.0, -2.0]
+    max_enu_m: [100.0, 100.0, 50.0]
+controller:
+  # Rate-output mode: only stage 1 of the attitude backstepping is used (alpha = phi_d_dot - c e),
+  # so c on roll/pitch/yaw is the attitude P gain of the cascade; PX4's MC_ROLL_P is 6.5, MC_YAW_P 2.8.
+  # x, y see the attitude cascade's lag (~0.2 s): a 0.05 m/s boundary layer with delta_hat up to 2
+  # is an effective gain of 40 /s on s and drove a 2 Hz roll/pitch limit cycle (+-0.35 rad, rates
+  # saturated 14 % of the time) against the mock; 0.5 m/s removes it (README "Rate-output mode").
+  gains:
+    x:     {boundary_width: 0.5}
+    y:     {boundary_width: 0.5}
+    roll:  {c: 6.5}
+    pitch: {c: 6.5}
+    yaw:   {c: 2.8}
+  command_filter: {omega_n_rad_s: 20.0}

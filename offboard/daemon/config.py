@@ -1,0 +1,73 @@
+"""Daemon configuration: ``config/daemon/defaults.yaml`` + controller presets + ``--config`` + ``--set``."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Literal
+
+from offboard.conf import CONFIG_DIR, ConfigError, Layers, bounds, build, read_yaml
+from offboard.control.config import ControllerConfig
+from offboard.scenario import controller_layers
+from offboard.vehicle import vehicle_file
+
+Vec3 = tuple[float, float, float]
+DAEMON_DEFAULTS = CONFIG_DIR / "daemon" / "defaults.yaml"
+
+
+@dataclass(frozen=True)
+class Geofence:
+    min_enu_m: Vec3
+    max_enu_m: Vec3
+
+    def __post_init__(self) -> None:
+        if any(lo >= hi for lo, hi in zip(self.min_enu_m, self.max_enu_m)):
+            raise ValueError("geofence: every min_enu_m must be below max_enu_m")
+
+    def contains(self, p: Vec3) -> bool:
+        return all(lo <= x <= hi for lo, x, hi in zip(self.min_enu_m, p, self.max_enu_m))
+
+
+@dataclass(frozen=True)
+class DaemonConfig:
+    rate_hz: float = field(metadata=bounds(gt=0, le=1000))
+    telemetry_rate_hz: float | None = field(metadata=bounds(gt=0, le=1000))
+    autopilot: Literal["auto", "px4", "ardupilot"]
+    sysid: int | None = field(metadata=bounds(ge=1, le=255))
+    connect_timeout_s: float = field(metadata=bounds(gt=0))
+    estimate_timeout_s: float = field(metadata=bounds(gt=0))
+    stale_after_s: float = field(metadata=bounds(gt=0))
+    heartbeat_lost_s: float = field(metadata=bounds(gt=0))
+    stream_preroll_s: float = field(metadata=bounds(ge=0))
+    arm_timeout_s: float = field(metadata=bounds(gt=0))
+    handover: Literal["hold", "land"]
+    mode_confirm_timeout_s: float = field(metadata=bounds(gt=0))
+    landing_timeout_s: float = field(metadata=bounds(gt=0))
+    lockstep_wait_wall_s: float = field(metadata=bounds(gt=0))
+    takeoff_altitude_m: float = field(metadata=bounds(gt=0))
+    geofence: Geofence
+
+
+@dataclass(frozen=True)
+class DaemonSettings:
+    vehicle: str
+    daemon: DaemonConfig
+    controller: ControllerConfig
+
+
+def load_daemon_settings(config: str | Path | None = None, sets: list[str] | tuple[str, ...] = ()) -> DaemonSettings:
+    own = read_yaml(config) if config is not None else {}
+    raw = Layers().add_file(DAEMON_DEFAULTS).add(own, str(config)).add_sets(sets)
+    variant = raw.get("controller.variant", "robust")
+    vehicle = raw.get("vehicle")
+    if not isinstance(vehicle, str):
+        raise ConfigError(f"{raw.source_of('vehicle')}: vehicle: expected a vehicle name or file")
+    layers = Layers()
+    controller_layers(layers, variant)
+    vfile = vehicle_file(vehicle)
+    layers.add(read_yaml(vfile), str(vfile), ("controller", "model"))
+    layers.add_file(DAEMON_DEFAULTS)
+    if config is not None:
+        layers.add(own, str(config))
+    layers.add_sets(sets)
+    return build(DaemonSettings, layers.data, layers)

@@ -1,0 +1,511 @@
+"""The offboard daemon: connect, sequence the autopilot, fly the law, hand over safely.
+
+Phases: ``connect`` → ``preroll`` (idle setpoints stream so the autopilot sees a live stream) →
+``arming`` (PX4: DO_SET_MODE OFFBOARD then arm; ArduPilot: GUID_OPTIONS bit 3, GUIDED, arm with
+retries) → ``flying`` (the law, the mission) → ``landing`` (the autopilot's land mode) or
+``handover`` (Hold/Loiter or Land per config) → ``done``.
+
+The control loop runs on one of two time bases:
+
+* wall clock (a real SITL or vehicle): ticks every 1/rate s of ``time.monotonic()``; the law is
+  stepped with the *vehicle's* timestamp of the state it uses, so a replay of the log is exact;
+* **lockstep** (the bundled mock with ``lockstep``): the daemon grants simulated time. After each
+  setpoint it sends SYSTEM_TIME(time_boot_ms = next tick); the mock runs up to there, emits the
+  telemetry due, then its own SYSTEM_TIME as an end-of-frame marker, on which the daemon ticks.
+
+Safety (each ends the law; the daemon then asks for ``handover`` and confirms it in the HEARTBEAT
+before it stops streaming, so the vehicle is never left in offboard without setpoints): telemetry
+older than ``stale_after_s``, a mode change by someone else (then it only stops commanding), the
+geofence, a controller error or a non-finite setpoint, a vehicle reboot, SIGINT/SIGTERM.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import math
+import statistics
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+from offboard.clock import ManualClock, WallClock
+from offboard.control import make_controller
+from offboard.control.types import NonFiniteInputError, Reference
+from offboard.daemon.autopilot import MODES, AutopilotKind, kind_from_heartbeat, set_mode_params
+from offboard.daemon.config import DaemonSettings
+from offboard.daemon.link import CommandTimeout, VehicleLink
+from offboard.daemon.mission import Mission, MissionRunner
+from offboard.daemon.setpoint import IDLE, RateSetpoint, UnsafeSetpoint, encode, rate_setpoint
+from offboard.daemon.state import StateAssembler
+from offboard.mavlink.connection import MavConnection
+
+MAV_CMD_COMPONENT_ARM_DISARM = 400
+MAV_CMD_DO_SET_MODE = 176
+MAV_CMD_NAV_LAND = 21
+MSG_ATTITUDE = 30
+MSG_LOCAL_POSITION_NED = 32
+MSG_EXTENDED_SYS_STATE = 245
+MSG_SYS_STATUS = 1
+GUID_OPTIONS_THRUST = 8
+MAV_PARAM_TYPE_INT32 = 6
+ACCEPTED = 0
+
+
+class DaemonError(RuntimeError):
+    """The flight could not be done (the reason is the message); the vehicle was made safe if possible."""
+
+
+@dataclass
+class LoopStats:
+    periods_s: list[float] = field(default_factory=list)
+    latencies_s: list[float] = field(default_factory=list)
+    ticks: int = 0
+    wall_start_s: float = field(default_factory=time.monotonic)
+
+    def summary(self) -> dict[str, float | None]:
+        def pct(xs: list[float], q: float) -> float | None:
+            if not xs:
+                return None
+            s = sorted(xs)
+            return s[min(len(s) - 1, int(q * (len(s) - 1) + 0.5))]
+
+        mean_period = statistics.fmean(self.periods_s) if self.periods_s else None
+        return {
+            "ticks": float(self.ticks),
+            "loop_rate_hz": (1.0 / mean_period) if mean_period else None,
+            "jitter_ms": statistics.pstdev(self.periods_s) * 1e3 if len(self.periods_s) > 1 else None,
+            "latency_p50_ms": (pct(self.latencies_s, 0.5) or 0.0) * 1e3 if self.latencies_s else None,
+            "latency_p99_ms": (pct(self.latencies_s, 0.99) or 0.0) * 1e3 if self.latencies_s else None,
+        }
+
+
+@dataclass
+class FlightRecord:
+    """What the loop did, at the loop rate (columns as :data:`offboard.simulate.COLUMNS` where they exist)."""
+
+    rows: dict[str, list[float]] = field(default_factory=dict)
+
+    def add(self, **values: float) -> None:
+        for k, v in values.items():
+            self.rows.setdefault(k, []).append(v)
+
+
+@dataclass
+class DaemonResult:
+    autopilot: str
+    reason: str
+    ok: bool
+    modes: list[str]
+    events: list[tuple[float, str]]
+    offboard_start_s: float | None
+    landed: bool
+    disarmed: bool
+    loop: dict[str, float | None]
+    record: FlightRecord
+    link_stats: dict[str, Any]
+
+
+class OffboardDaemon:
+    def __init__(self, settings: DaemonSettings, mission: Mission, url: str, *, lockstep: bool = False,
+                 stop: asyncio.Event | None = None) -> None:
+        self.settings = settings
+        self.cfg = settings.daemon
+        self.mission = mission
+        self.url = url
+        self.lockstep = lockstep
+        self.stop_request = stop or asyncio.Event()
+        self.period_s = 1.0 / self.cfg.rate_hz
+        self.controller = make_controller(settings.controller, output="rates")
+        lim = settings.controller.limits
+        self.max_rates = (lim.max_roll_rate_rad_s, lim.max_pitch_rate_rad_s, lim.max_yaw_rate_rad_s)
+        self.assembler = StateAssembler()
+        self.kind: AutopilotKind = "px4"
+        self.phase = "connect"
+        self.events: list[tuple[float, str]] = []
+        self.modes: list[str] = []
+        self.stats = LoopStats()
+        self.record = FlightRecord()
+        self.runner = MissionRunner(mission)
+        self._setpoint: RateSetpoint = IDLE
+        self._streaming = True
+        self._frame = asyncio.Event()
+        self._changed = asyncio.Event()
+        self._offboard_t0: float | None = None
+        self._reason = ""
+        self._law_stop: str | None = None
+        self._external = False
+        self._last_tick_wall: float | None = None
+        self._vclock = ManualClock()
+        self._takeoff_ref: Reference | None = None
+        self._takeoff_done = False
+
+    # -- small helpers ------------------------------------------------------------------------
+    def event(self, text: str) -> None:
+        t = self.assembler.vehicle_time_s
+        self.events.append((t if math.isfinite(t) else 0.0, text))
+
+    @property
+    def vehicle_time_s(self) -> float:
+        t = self.assembler.vehicle_time_s
+        return t if math.isfinite(t) else 0.0
+
+    def _on_message(self, msg: Any, rx: float) -> None:
+        if not self.link.from_target(msg):
+            return
+        what = self.assembler.update(msg, rx)
+        self._changed.set()
+        if what == "heartbeat":
+            mode = self.assembler.mode
+            if not self.modes or self.modes[-1] != mode:
+                self.modes.append(mode)
+                self.event(f"mode {mode}{' (armed)' if self.assembler.armed else ''}")
+        elif what == "marker" or (what in ("attitude", "position") and not self.lockstep):
+            self._vclock.advance(self.vehicle_time_s)
+            self._frame.set()
+        if msg.get_type() == "STATUSTEXT":
+            text = msg.text if isinstance(msg.text, str) else msg.text.decode(errors="replace")
+            self.link.statustext.append((int(msg.severity), text))
+            self.event(f"STATUSTEXT {text.rstrip(chr(0))}")
+
+    async def _until(self, predicate: Callable[[], bool], timeout_s: float) -> bool:
+        """Wait (wall clock) until *predicate* holds, re-checked on every message; False on timeout."""
+        deadline = time.monotonic() + timeout_s
+        while not predicate():
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                return False
+            self._changed.clear()
+            with contextlib.suppress(TimeoutError):
+                await asyncio.wait_for(self._changed.wait(), min(remaining, 0.1))
+        return True
+
+    async def _await_mode(self, name: str, armed: bool | None = None, timeout_s: float | None = None) -> bool:
+        """Wait until the HEARTBEAT shows mode *name* (and the armed state, if given)."""
+        a = self.assembler
+        return await self._until(lambda: a.mode == name and (armed is None or a.armed == armed),
+                                 timeout_s or self.cfg.mode_confirm_timeout_s)
+
+    async def _set_mode(self, name: str, retries: int = 5) -> bool:
+        p1, p2, p3 = set_mode_params(self.kind, name)
+        for _ in range(retries):
+            if self.assembler.armed:
+                p1 = float(int(p1) | 128)
+            result = await self.link.command(MAV_CMD_DO_SET_MODE, p1, p2, p3)
+            if result == ACCEPTED:
+                return await self._await_mode(name)
+            self.event(f"DO_SET_MODE {name}: result {result}")
+            await asyncio.sleep(0.2)
+        return False
+
+    # -- sequencing ---------------------------------------------------------------------------
+    async def _request_streams(self) -> None:
+        rate = self.cfg.telemetry_rate_hz or self.cfg.rate_hz
+        for msg_id, hz in ((MSG_ATTITUDE, rate), (MSG_LOCAL_POSITION_NED, rate), (MSG_EXTENDED_SYS_STATE, 5.0)):
+            with contextlib.suppress(CommandTimeout):
+                result = await self.link.set_message_interval(msg_id, hz)
+                if result != ACCEPTED:
+                    self.event(f"SET_MESSAGE_INTERVAL {msg_id} @ {hz:g} Hz: result {result}")
+
+    async def _wait_estimate(self) -> None:
+        if not await self._until(lambda: self.assembler.complete, self.cfg.estimate_timeout_s):
+            raise DaemonError(f"no attitude + position estimate within {self.cfg.estimate_timeout_s:g} s")
+
+    async def _arm(self) -> None:
+        deadline = time.monotonic() + self.cfg.arm_timeout_s
+        while True:
+            result = await self.link.command(MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
+            if result == ACCEPTED and await self._await_mode(self.assembler.mode, armed=True):
+                self.event("armed")
+                return
+            if time.monotonic() > deadline:
+                last = self.link.statustext[-1][1] if self.link.statustext else "no reason given"
+                raise DaemonError(f"arming refused for {self.cfg.arm_timeout_s:g} s (last: {last})")
+            await asyncio.sleep(0.5)
+
+    async def _sequence(self) -> None:
+        """Bring the vehicle into offboard control (runs beside the loop, which is streaming)."""
+        modes = MODES[self.kind]
+        await self._request_streams()
+        await self._wait_estimate()
+        self.phase = "preroll"
+        t_preroll = self.vehicle_time_s
+        await self._until(lambda: self.vehicle_time_s - t_preroll >= self.cfg.stream_preroll_s, math.inf)
+        self.phase = "arming"
+        if self.kind == "ardupilot":
+            current = await self.link.param_get("GUID_OPTIONS")
+            wanted = float(int(current) | GUID_OPTIONS_THRUST)
+            got = await self.link.param_set("GUID_OPTIONS", wanted, MAV_PARAM_TYPE_INT32)
+            if int(got) & GUID_OPTIONS_THRUST == 0:
+                raise DaemonError(f"GUID_OPTIONS read back as {got:g}: bit 3 (thrust as thrust) not set")
+            self.event(f"GUID_OPTIONS = {int(got)}")
+            if not await self._set_mode(modes.offboard):
+                raise DaemonError(f"the vehicle did not enter {modes.offboard}")
+            await self._arm()
+        else:
+            if not await self._set_mode(modes.offboard):
+                raise DaemonError(f"the vehicle did not enter {modes.offboard}")
+            await self._arm()
+        if not await self._await_mode(modes.offboard, armed=True):
+            raise DaemonError(f"not armed in {modes.offboard}")
+        self.controller.reset()
+        self._offboard_t0 = self.vehicle_time_s
+        self.phase = "flying"
+        self.event("offboard control started")
+
+    # -- the loop -----------------------------------------------------------------------------
+    def _law_step(self, t_s: float) -> RateSetpoint:
+        """One step of the law in the ``flying`` phase; sets ``_law_stop`` on any safety event."""
+        st = self.assembler.state()
+        if st is None:
+            self._law_stop = "no state"
+            return self._setpoint
+        ages = self.assembler.ages_s(time.monotonic())
+        age = (t_s - self.assembler.state_time_s) if self.lockstep else max(ages["attitude"], ages["position"])
+        if age > self.cfg.stale_after_s:
+            self._law_stop = f"telemetry stale ({age * 1e3:.0f} ms)"
+            return self._setpoint
+        if not self.cfg.geofence.contains(st.pos_enu_m):
+            self._law_stop = f"geofence breached at {tuple(round(v, 2) for v in st.pos_enu_m)}"
+            return self._setpoint
+        ref = self._takeoff_reference(t_s, st) or self.runner.reference(t_s, st.pos_enu_m)
+        try:
+            out = self.controller.step(self.assembler.state_time_s, st, ref)
+            sp = rate_setpoint(out, self.max_rates)
+        except (NonFiniteInputError, UnsafeSetpoint, ValueError) as exc:
+            self._law_stop = f"controller: {exc}"
+            return self._setpoint
+        self._record(t_s, st, ref, out)
+        if self.runner.done:
+            self._law_stop = "mission complete"
+        return sp
+
+    def _takeoff_reference(self, t_s: float, st: Any) -> Reference | None:
+        """Vertical take-off first: hold the start position and heading and climb ``takeoff_altitude_m``.
+
+        On the ground the airframe cannot tilt or turn, so chasing a far target's tilt and yaw from
+        there only saturates the rate loop; the mission starts once the climb is 80 % done.
+        """
+        if self._takeoff_done:
+            return None
+        if self._takeoff_ref is None:
+            x, y, z = st.pos_enu_m
+            self._takeoff_ref = Reference(pos_enu_m=(x, y, z + self.cfg.takeoff_altitude_m), yaw_rad=st.euler_rad[2])
+            self.event(f"take-off to {self.cfg.takeoff_altitude_m:g} m above the start")
+        z_goal = self._takeoff_ref.pos_enu_m[2]
+        if st.pos_enu_m[2] >= z_goal - 0.2 * self.cfg.takeoff_altitude_m:
+            self._takeoff_done = True
+            self.event("take-off complete; mission started")
+            return None
+        return self._takeoff_ref
+
+    def _record(self, t_s: float, st: Any, ref: Reference, out: Any) -> None:
+        sg = out.signals
+        row = {"t_s": t_s, "x_m": st.pos_enu_m[0], "y_m": st.pos_enu_m[1], "z_m": st.pos_enu_m[2],
+               "vx_m_s": st.vel_enu_m_s[0], "vy_m_s": st.vel_enu_m_s[1], "vz_m_s": st.vel_enu_m_s[2],
+               "roll_rad": st.euler_rad[0], "pitch_rad": st.euler_rad[1], "yaw_rad": st.euler_rad[2],
+               "u1_n": out.thrust_n, "thrust_norm": out.thrust_norm, "p_rad_s": out.body_rates_flu_rad_s[0],
+               "q_rad_s": out.body_rates_flu_rad_s[1], "r_rad_s": out.body_rates_flu_rad_s[2],
+               "target_x": ref.pos_enu_m[0], "target_y": ref.pos_enu_m[1], "target_z": ref.pos_enu_m[2],
+               "target_yaw": ref.yaw_rad, "roll_des_rad": sg.euler_desired_rad[0],
+               "pitch_des_rad": sg.euler_desired_rad[1],
+               "thrust_sat": float(sg.thrust_saturated), "tilt_sat": float(sg.tilt_saturated)}
+        for i, c in enumerate(("x", "y", "z", "roll", "pitch", "yaw")):
+            row[f"ref_{c}"] = sg.ref[i]
+            row[f"d_hat_{c}"] = sg.d_hat[i]
+            row[f"delta_hat_{c}"] = sg.delta_hat[i]
+            row[f"e1_{c}"] = sg.e1[i]
+        self.record.add(**row)
+
+    def _send_setpoint(self, t_s: float) -> None:
+        if not self._streaming:
+            return
+        msg = encode(self.link.conn.mav, self._setpoint, self.link.target_system or 0, 1, round(t_s * 1e3))
+        self.link.conn.send(msg)
+        rx = max(self.assembler.attitude.rx_time_s, self.assembler.position.rx_time_s)
+        if math.isfinite(rx) and self.phase == "flying":
+            self.stats.latencies_s.append(time.monotonic() - rx)
+
+    def _grant(self, t_s: float) -> None:
+        """Lockstep: let the simulated vehicle run up to *t_s* (SYSTEM_TIME.time_boot_ms)."""
+        self.link.conn.send(self.link.conn.mav.system_time_encode(0, round(t_s * 1e3)))
+
+    async def _wait_frame(self, t_s: float) -> bool:
+        """Lockstep: wait for the vehicle's end-of-frame marker at *t_s*; False after the wall timeout."""
+        deadline = time.monotonic() + self.cfg.lockstep_wait_wall_s
+        while self.assembler.marker_time_s + 1e-6 < t_s:
+            self._frame.clear()
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                return False
+            with contextlib.suppress(TimeoutError):
+                await asyncio.wait_for(self._frame.wait(), remaining)
+        return True
+
+    async def _loop(self) -> None:
+        """Tick at the loop rate until the flight is over; commands run elsewhere, never in here."""
+        period = self.period_s
+        t_next = (math.floor(self.vehicle_time_s / period + 1e-9) + 1) * period
+        wall = WallClock()
+        wall_next = time.monotonic()
+        if self.lockstep:
+            self._grant(t_next)
+        while self.phase != "done":
+            if self.lockstep:
+                if not await self._wait_frame(t_next):
+                    self._grant(t_next)  # lost, or the vehicle is gone: re-grant; safety sees the age
+                t_s = t_next
+            else:
+                wall_next += period
+                await wall.sleep_until(wall_next)
+                t_s = self.vehicle_time_s
+            now = time.monotonic()
+            if self._last_tick_wall is not None:
+                self.stats.periods_s.append(now - self._last_tick_wall)
+            self._last_tick_wall = now
+            self.stats.ticks += 1
+            self._tick(t_s)
+            self._send_setpoint(t_s)
+            t_next += period
+            if self.lockstep:
+                self._grant(t_next)
+            await asyncio.sleep(0)
+
+    def _tick(self, t_s: float) -> None:
+        a = self.assembler
+        if self.phase == "flying":
+            if self.kind and a.mode != MODES[self.kind].offboard:
+                self._external = True
+                self._law_stop = f"mode changed to {a.mode} by someone else"
+                self._streaming = False
+            elif self.stop_request.is_set():
+                self._law_stop = "stop requested (signal)"
+            elif a.reboots:
+                self._law_stop = "vehicle rebooted (timestamps went back)"
+            else:
+                self._setpoint = self._law_step(t_s)
+        elif self.phase in ("handover", "landing") and self._streaming and self._offboard_t0 is not None:
+            # Keep flying the law (holding the last reference) until the autopilot confirms the new
+            # mode; _law_step keeps the previous setpoint if the state is unusable.
+            stop = self._law_stop
+            self._setpoint = self._law_step(t_s)
+            self._law_stop = stop
+        elif self.phase in ("preroll", "arming", "connect"):
+            self._setpoint = IDLE
+
+    # -- ending -------------------------------------------------------------------------------
+    async def _finish(self, reason: str) -> None:
+        """Stop the law and hand the vehicle back, confirming the mode before the stream stops."""
+        modes = MODES[self.kind]
+        self.event(f"law stopped: {reason}")
+        if self._external:
+            self.phase = "done"
+            return
+        # Hold the current position with the law while the mode change is negotiated.
+        if reason == "mission complete" and self.mission.land_at_end:
+            self.phase = "landing"
+            wanted = modes.land
+        else:
+            self.phase = "handover"
+            wanted = modes.land if self.cfg.handover == "land" else modes.hold
+        ok = False
+        try:
+            if wanted == modes.land and self.kind == "px4":
+                result = await self.link.command(MAV_CMD_NAV_LAND, math.nan, math.nan, math.nan, math.nan,
+                                                 math.nan, math.nan, math.nan)
+                ok = result == ACCEPTED and await self._await_mode(wanted)
+            else:
+                ok = await self._set_mode(wanted, retries=3)
+            if not ok and wanted != modes.land:
+                self.event(f"{wanted} not confirmed; asking for {modes.land}")
+                wanted = modes.land
+                ok = await self._set_mode(wanted, retries=3)
+        except CommandTimeout as exc:
+            self.event(f"hand-over command unanswered: {exc}")
+        self._streaming = False
+        self.event(f"hand-over to {wanted} {'confirmed' if ok else 'NOT confirmed'}")
+        if ok and wanted == modes.land:
+            await self._until(lambda: not self.assembler.armed, self.cfg.landing_timeout_s)
+            self.event("landed and disarmed" if not self.assembler.armed else "landing timed out")
+        self.phase = "done"
+        if not ok:
+            raise DaemonError(f"{reason}; and the hand-over to {wanted} was not confirmed")
+
+    async def _watch(self) -> str:
+        """Wait for the reason the law must stop (returns it)."""
+        while True:
+            await self._until(lambda: bool(self._law_stop) or self.stop_request.is_set(), 0.1)
+            if self._law_stop:
+                return self._law_stop
+            if self.stop_request.is_set():
+                self._law_stop = "stop requested (signal)"
+                return self._law_stop
+            hb_age = time.monotonic() - self.assembler.heartbeat.rx_time_s
+            if hb_age > self.cfg.heartbeat_lost_s:
+                raise DaemonError(f"the vehicle stopped answering (no HEARTBEAT for {hb_age:.1f} s)")
+
+    async def run(self) -> DaemonResult:
+        async with MavConnection(self.url, system_id=self.cfg.sysid or 1, component_id=191) as conn:
+            self.link = VehicleLink(conn, self.cfg.sysid)
+            conn.on_message.append(lambda m, ch: self._on_message(m, ch.rx_time_s))
+            if conn.endpoint.scheme in ("udpout", "tcp", "serial"):
+                self.link.send_heartbeat()  # a listening vehicle must hear us first
+            hb = await self.link.wait_for_vehicle(self.cfg.connect_timeout_s)
+            conn.mav.srcSystem = self.link.target_system  # a companion shares the vehicle's sysid
+            detected = kind_from_heartbeat(int(hb.autopilot))
+            if self.cfg.autopilot != "auto":
+                self.kind = self.cfg.autopilot
+            elif detected is None:
+                raise DaemonError(f"unknown autopilot type {hb.autopilot} in HEARTBEAT; use --autopilot")
+            else:
+                self.kind = detected
+            self.assembler.kind = self.kind
+            self.assembler.update(hb, time.monotonic())
+            self.modes.append(self.assembler.mode)
+            self.event(f"connected to system {self.link.target_system} ({self.kind}), mode {self.assembler.mode}")
+            self.link.start_heartbeat(WallClock())
+            loop = asyncio.get_running_loop().create_task(self._loop(), name="control loop")
+            ok = False
+            try:
+                seq = asyncio.get_running_loop().create_task(self._sequence(), name="sequencing")
+                watch = asyncio.get_running_loop().create_task(self._watch(), name="watch")
+                pending: set[asyncio.Task[Any]] = {seq, watch, loop}
+                while True:
+                    done, pending = await asyncio.wait(pending, return_when=asyncio.FIRST_COMPLETED)
+                    if loop in done:
+                        raise loop.exception() or DaemonError("the control loop ended unexpectedly")
+                    if seq in done and seq.exception() is not None:
+                        watch.cancel()
+                        raise seq.exception()  # type: ignore[misc]
+                    if watch in done:
+                        reason = watch.result()
+                        break
+                await self._finish(reason)
+                self._reason = reason
+                ok = not self._external and not reason.startswith(("telemetry", "geofence", "controller",
+                                                                       "vehicle rebooted"))
+            except (DaemonError, CommandTimeout) as exc:
+                self._reason = str(exc)
+                self.event(f"error: {exc}")
+                if self.phase in ("flying", "arming", "preroll"):
+                    with contextlib.suppress(DaemonError, CommandTimeout):
+                        await self._finish(str(exc))
+            finally:
+                self.phase = "done"
+                for task in asyncio.all_tasks():
+                    if task.get_name() in ("sequencing", "watch"):
+                        task.cancel()
+                loop.cancel()
+                with contextlib.suppress(asyncio.CancelledError, Exception):
+                    await loop
+                await self.link.stop()
+            return DaemonResult(
+                autopilot=self.kind, reason=self._reason, ok=ok, modes=self.modes, events=self.events,
+                offboard_start_s=self._offboard_t0, landed=self.assembler.landed,
+                disarmed=not self.assembler.armed, loop=self.stats.summary(), record=self.record,
+                link_stats={"other_system": self.link.stats.other_system,
+                            "commands": dict(self.link.stats.commands),
+                            "codec_bad": dict(conn.codec.stats.bad_reasons),
+                            "dropped_in": conn.transport.stats.dropped_in,
+                            "telemetry_non_finite": dict(self.assembler.stats.non_finite)})
