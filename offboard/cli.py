@@ -49,6 +49,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return asyncio.run(run_daemon(settings, mission, args.connect))
 
 
+def _cmd_demo(args: argparse.Namespace) -> int:
+    from offboard.demo import main_demo
+
+    out = Path(args.out) if args.out else Path("runs") / f"demo-{time.strftime('%Y%m%d-%H%M%S')}"
+    return main_demo(args.personality, args.scenario, args.sets, out, figures=not args.no_plots)
+
+
 def _cmd_bench(args: argparse.Namespace) -> int:
     from offboard.bench import run_bench
 
@@ -146,6 +153,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--set", dest="sets", metavar="K=V", action="append", default=[],
                    help="override a dotted key, e.g. --set daemon.rate_hz=250")
     p.set_defaults(func=_cmd_run)
+
+    p = sub.add_parser("demo", help="fly the paper's hover scenario against the embedded mock vehicle (lockstep)")
+    p.add_argument("--personality", choices=["px4", "ardupilot"], default="px4")
+    p.add_argument("--scenario", metavar="FILE", help="demo scenario (default: config/scenarios/demo.yaml)")
+    p.add_argument("--set", dest="sets", metavar="K=V", action="append", default=[],
+                   help="override a key of the demo scenario, e.g. --set offboard.daemon.rate_hz=250 "
+                        "or --set mock.faults.outbound.loss_pct=20")
+    p.add_argument("--out", metavar="DIR", help="output folder (default: runs/demo-<time>)")
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+    p.set_defaults(func=_cmd_demo)
 
     p = sub.add_parser("bench", help="measure controller and simulation speed, write bench.json")
     p.add_argument("--out", metavar="DIR", help="folder for bench.json (default: print only)")

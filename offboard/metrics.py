@@ -91,3 +91,55 @@ def paper_metrics(res: SimResult) -> dict[str, Any]:
         "sim_time_s": float(end),
         "wall_time_s": res.wall_time_s,
     }
+
+
+def flight_metrics(series: dict[str, np.ndarray], target_enu_m: tuple[float, float, float], target_yaw_rad: float,
+                   t_offboard_s: float, hover_end_s: float | None = None,
+                   d_true: dict[str, np.ndarray] | None = None, max_tilt_limit_rad: float | None = None,
+                   ) -> dict[str, Any]:
+    """Metrics of a flight flown by the daemon (keys as :func:`paper_metrics` where they apply).
+
+    *series* are the daemon's per-tick rows (vehicle time ``t_s``, ENU). ``settle_time_s`` counts
+    from the switch into offboard (*t_offboard_s*); the RMS and the "final" values are taken over
+    the last 10 s of the hover, ending at *hover_end_s* (default: the last ``flying`` row).
+    """
+    t = series["t_s"]
+    flying = series.get("flying", np.ones_like(t)) > 0.5
+    if not flying.any():
+        return {"flown": False}
+    end = float(hover_end_s if hover_end_s is not None else t[flying][-1])
+    hover = flying & (t <= end + 1e-9)
+    tx, ty, tz = target_enu_m
+    err = np.sqrt((series["x_m"] - tx) ** 2 + (series["y_m"] - ty) ** 2 + (series["z_m"] - tz) ** 2)
+    yaw_err = np.remainder(series["yaw_rad"] - target_yaw_rad + np.pi, 2 * np.pi) - np.pi
+    last = hover & (t >= end - RMS_WINDOW_S)
+    period = hover & (t >= end - DIST_PERIOD_S)
+    idx_end = int(np.nonzero(hover)[0][-1])
+    tilt = tilt_rad(series["roll_rad"], series["pitch_rad"])
+    settle = settle_time(t[hover], err[hover], t_from=t_offboard_s)
+    out: dict[str, Any] = {
+        "flown": True,
+        "settle_time_s": settle,
+        "final_position_error_m": float(err[idx_end]),
+        "rms_position_error_m": rms(err[last]),
+        "max_position_error_last_10s_m": float(np.max(err[last])),
+        "final_yaw_error_rad": float(yaw_err[idx_end]),
+        "rms_yaw_error_rad": rms(yaw_err[last]),
+        "u1_mean_last_period_n": float(np.mean(series["u1_n"][period])),
+        "u1_min_n": float(np.min(series["u1_n"][flying])),
+        "u1_max_n": float(np.max(series["u1_n"][flying])),
+        "thrust_norm_min": float(np.min(series["thrust_norm"][flying])),
+        "thrust_norm_max": float(np.max(series["thrust_norm"][flying])),
+        "max_tilt_rad": float(np.max(tilt[flying])),
+        "max_commanded_tilt_rad": float(np.max(tilt_rad(series["roll_des_rad"], series["pitch_des_rad"])[flying])),
+        "delta_hat_final": [float(series[f"delta_hat_{c}"][idx_end]) for c in CH],
+        "hover_window_s": [float(end - RMS_WINDOW_S), end],
+    }
+    if max_tilt_limit_rad is not None:
+        out["max_tilt_limit_rad"] = max_tilt_limit_rad
+    if d_true is not None:
+        after = flying & (t >= t_offboard_s + NDO_AFTER_S)
+        out["ndo_max_abs_error_after_5s"] = [
+            float(np.max(np.abs(d_true[c][after] - series[f"d_hat_{c}"][after]))) if c in d_true and after.any()
+            else None for c in CH]
+    return out

@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 from offboard.conf import CONFIG_DIR, ConfigError, Layers, bounds, build, read_yaml
 from offboard.control.config import ControllerConfig
@@ -55,9 +56,14 @@ class DaemonSettings:
     controller: ControllerConfig
 
 
-def load_daemon_settings(config: str | Path | None = None, sets: list[str] | tuple[str, ...] = ()) -> DaemonSettings:
+def load_daemon_settings(config: str | Path | None = None, sets: list[str] | tuple[str, ...] = (),
+                         overrides: Sequence[tuple[Mapping[str, Any], str]] = ()) -> DaemonSettings:
+    """Defaults, then *config* (a file), then *overrides* ((mapping, source) pairs), then *sets*."""
     own = read_yaml(config) if config is not None else {}
-    raw = Layers().add_file(DAEMON_DEFAULTS).add(own, str(config)).add_sets(sets)
+    raw = Layers().add_file(DAEMON_DEFAULTS).add(own, str(config))
+    for mapping, source in overrides:
+        raw.add(mapping, source)
+    raw.add_sets(sets)
     variant = raw.get("controller.variant", "robust")
     vehicle = raw.get("vehicle")
     if not isinstance(vehicle, str):
@@ -69,5 +75,7 @@ def load_daemon_settings(config: str | Path | None = None, sets: list[str] | tup
     layers.add_file(DAEMON_DEFAULTS)
     if config is not None:
         layers.add(own, str(config))
+    for mapping, source in overrides:
+        layers.add(mapping, source)
     layers.add_sets(sets)
     return build(DaemonSettings, layers.data, layers)

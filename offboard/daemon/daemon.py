@@ -109,12 +109,13 @@ class DaemonResult:
 
 class OffboardDaemon:
     def __init__(self, settings: DaemonSettings, mission: Mission, url: str, *, lockstep: bool = False,
-                 stop: asyncio.Event | None = None) -> None:
+                 stop: asyncio.Event | None = None, remotes: tuple[tuple[str, int], ...] = ()) -> None:
         self.settings = settings
         self.cfg = settings.daemon
         self.mission = mission
         self.url = url
         self.lockstep = lockstep
+        self.remotes = remotes
         self.stop_request = stop or asyncio.Event()
         self.period_s = 1.0 / self.cfg.rate_hz
         self.controller = make_controller(settings.controller, output="rates")
@@ -139,6 +140,8 @@ class OffboardDaemon:
         self._last_tick_wall: float | None = None
         self._vclock = ManualClock()
         self._takeoff_ref: Reference | None = None
+        #: Set once the link's socket is open (an in-process lockstep vehicle may start after it).
+        self.link_open = asyncio.Event()
         self._takeoff_done = False
 
     # -- small helpers ------------------------------------------------------------------------
@@ -156,7 +159,7 @@ class OffboardDaemon:
             return
         what = self.assembler.update(msg, rx)
         self._changed.set()
-        if what == "heartbeat":
+        if what == "heartbeat" and self.phase != "connect":
             mode = self.assembler.mode
             if not self.modes or self.modes[-1] != mode:
                 self.modes.append(mode)
@@ -178,7 +181,8 @@ class OffboardDaemon:
                 return False
             self._changed.clear()
             with contextlib.suppress(TimeoutError):
-                await asyncio.wait_for(self._changed.wait(), min(remaining, 0.1))
+                async with asyncio.timeout(min(remaining, 0.1)):  # not wait_for: it can swallow a cancel
+                    await self._changed.wait()
         return True
 
     async def _await_mode(self, name: str, armed: bool | None = None, timeout_s: float | None = None) -> bool:
@@ -192,7 +196,11 @@ class OffboardDaemon:
         for _ in range(retries):
             if self.assembler.armed:
                 p1 = float(int(p1) | 128)
-            result = await self.link.command(MAV_CMD_DO_SET_MODE, p1, p2, p3)
+            try:
+                result = await self.link.command(MAV_CMD_DO_SET_MODE, p1, p2, p3)
+            except CommandTimeout as exc:
+                self.event(str(exc))
+                continue
             if result == ACCEPTED:
                 return await self._await_mode(name)
             self.event(f"DO_SET_MODE {name}: result {result}")
@@ -215,7 +223,11 @@ class OffboardDaemon:
     async def _arm(self) -> None:
         deadline = time.monotonic() + self.cfg.arm_timeout_s
         while True:
-            result = await self.link.command(MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
+            try:
+                result = await self.link.command(MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
+            except CommandTimeout as exc:  # a lossy link: keep trying until arm_timeout_s
+                self.event(str(exc))
+                result = -1
             if result == ACCEPTED and await self._await_mode(self.assembler.mode, armed=True):
                 self.event("armed")
                 return
@@ -310,7 +322,9 @@ class OffboardDaemon:
                "target_x": ref.pos_enu_m[0], "target_y": ref.pos_enu_m[1], "target_z": ref.pos_enu_m[2],
                "target_yaw": ref.yaw_rad, "roll_des_rad": sg.euler_desired_rad[0],
                "pitch_des_rad": sg.euler_desired_rad[1],
-               "thrust_sat": float(sg.thrust_saturated), "tilt_sat": float(sg.tilt_saturated)}
+               "thrust_sat": float(sg.thrust_saturated), "tilt_sat": float(sg.tilt_saturated),
+               "flying": 1.0 if self.phase == "flying" else 0.0,
+               "takeoff": 0.0 if self._takeoff_done else 1.0}
         for i, c in enumerate(("x", "y", "z", "roll", "pitch", "yaw")):
             row[f"ref_{c}"] = sg.ref[i]
             row[f"d_hat_{c}"] = sg.d_hat[i]
@@ -333,14 +347,26 @@ class OffboardDaemon:
 
     async def _wait_frame(self, t_s: float) -> bool:
         """Lockstep: wait for the vehicle's end-of-frame marker at *t_s*; False after the wall timeout."""
-        deadline = time.monotonic() + self.cfg.lockstep_wait_wall_s
+        return await self._wait_frame_for(t_s, self.cfg.lockstep_wait_wall_s)
+
+    async def _bootstrap_grants(self) -> None:
+        """Lockstep, before the vehicle is known: grant time frame by frame so it reaches its heartbeat."""
+        t = self.period_s
+        while True:
+            self._grant(t)
+            if await self._wait_frame_for(t, 0.2):
+                t = (math.floor(self.assembler.marker_time_s / self.period_s + 1e-9) + 1) * self.period_s
+
+    async def _wait_frame_for(self, t_s: float, timeout_s: float) -> bool:
+        deadline = time.monotonic() + timeout_s
         while self.assembler.marker_time_s + 1e-6 < t_s:
             self._frame.clear()
             remaining = deadline - time.monotonic()
             if remaining <= 0:
                 return False
             with contextlib.suppress(TimeoutError):
-                await asyncio.wait_for(self._frame.wait(), remaining)
+                async with asyncio.timeout(remaining):
+                    await self._frame.wait()
         return True
 
     async def _loop(self) -> None:
@@ -391,7 +417,7 @@ class OffboardDaemon:
             stop = self._law_stop
             self._setpoint = self._law_step(t_s)
             self._law_stop = stop
-        elif self.phase in ("preroll", "arming", "connect"):
+        elif self.phase in ("preroll", "arming", "connect", "starting"):
             self._setpoint = IDLE
 
     # -- ending -------------------------------------------------------------------------------
@@ -446,12 +472,22 @@ class OffboardDaemon:
                 raise DaemonError(f"the vehicle stopped answering (no HEARTBEAT for {hb_age:.1f} s)")
 
     async def run(self) -> DaemonResult:
-        async with MavConnection(self.url, system_id=self.cfg.sysid or 1, component_id=191) as conn:
+        async with MavConnection(self.url, system_id=self.cfg.sysid or 1, component_id=191,
+                                 remotes=self.remotes) as conn:
             self.link = VehicleLink(conn, self.cfg.sysid)
             conn.on_message.append(lambda m, ch: self._on_message(m, ch.rx_time_s))
+            self.link_open.set()
             if conn.endpoint.scheme in ("udpout", "tcp", "serial"):
                 self.link.send_heartbeat()  # a listening vehicle must hear us first
-            hb = await self.link.wait_for_vehicle(self.cfg.connect_timeout_s)
+            bootstrap = (asyncio.get_running_loop().create_task(self._bootstrap_grants(), name="bootstrap")
+                         if self.lockstep else None)
+            try:
+                hb = await self.link.wait_for_vehicle(self.cfg.connect_timeout_s)
+            finally:
+                if bootstrap is not None:
+                    bootstrap.cancel()
+                    with contextlib.suppress(asyncio.CancelledError):
+                        await bootstrap
             conn.mav.srcSystem = self.link.target_system  # a companion shares the vehicle's sysid
             detected = kind_from_heartbeat(int(hb.autopilot))
             if self.cfg.autopilot != "auto":
@@ -462,8 +498,10 @@ class OffboardDaemon:
                 self.kind = detected
             self.assembler.kind = self.kind
             self.assembler.update(hb, time.monotonic())
-            self.modes.append(self.assembler.mode)
+            if not self.modes or self.modes[-1] != self.assembler.mode:
+                self.modes.append(self.assembler.mode)
             self.event(f"connected to system {self.link.target_system} ({self.kind}), mode {self.assembler.mode}")
+            self.phase = "starting"
             self.link.start_heartbeat(WallClock())
             loop = asyncio.get_running_loop().create_task(self._loop(), name="control loop")
             ok = False

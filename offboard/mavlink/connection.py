@@ -103,6 +103,12 @@ class MavConnection:
         self._reader: asyncio.Task[None] | None = None
         self.on_chunk: list[Callable[[Chunk], None]] = []
         self.on_message: list[Callable[[MAVLinkMessage, Chunk], None]] = []
+        #: Optional per-direction interceptors (fault injection, shaping). When set, the reader hands
+        #: every received chunk to ``rx_interceptor`` instead of :meth:`dispatch`, and :meth:`send`
+        #: hands every encoded frame to ``tx_interceptor`` instead of the transport; the interceptor
+        #: decides when (and how often) to call :meth:`dispatch` / ``transport.send`` itself.
+        self.rx_interceptor: Callable[[Chunk], None] | None = None
+        self.tx_interceptor: Callable[[bytes], None] | None = None
 
     @property
     def mav(self) -> Any:
@@ -138,7 +144,10 @@ class MavConnection:
         try:
             while True:
                 chunk = await self.transport.recv()
-                self.dispatch(chunk)
+                if self.rx_interceptor is not None:
+                    self.rx_interceptor(chunk)
+                else:
+                    self.dispatch(chunk)
         except ConnectionError:
             for sub in list(self._subs):
                 sub.close()
@@ -164,7 +173,10 @@ class MavConnection:
     def send(self, msg: MAVLinkMessage) -> bytes:
         """Encode and send *msg* now; returns the frame (for recording). Never blocks or raises on I/O."""
         frame = self.codec.encode(msg)
-        self.transport.send(frame)
+        if self.tx_interceptor is not None:
+            self.tx_interceptor(frame)
+        else:
+            self.transport.send(frame)
         return frame
 
     async def wait_for(self, types: Iterable[str], predicate: Callable[[MAVLinkMessage], bool] | None = None,

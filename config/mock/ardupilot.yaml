@@ -1,0 +1,37 @@
+# ArduPilot (ArduCopter) personality. Sources: ArduCopter/GCS_MAVLink_Copter.cpp, mode_guided.cpp,
+# libraries/GCS_MAVLink/GCS_Common.cpp, ArduCopter/Parameters.cpp; observed on ArduCopter 4.7.0-dev SITL
+# (/work/shared/spec/autopilot-mavlink.md).
+link:
+  udp_listen: null               # ArduPilot SITL serves TCP; add --udp-listen for UDP as well
+  udp_send: null
+  tcp: 127.0.0.1:5760            # SERIAL0
+ardupilot:
+  streams:                       # Hz on a fresh link: only HEARTBEAT and TIMESYNC until requested (observed)
+    HEARTBEAT: 1.0
+    SYS_STATUS: 0.0              # EXTENDED_STATUS group
+    EXTENDED_SYS_STATE: 0.0      # EXTENDED_STATUS group
+    ATTITUDE: 0.0                # EXTRA1 group
+    ATTITUDE_QUATERNION: 0.0     # by SET_MESSAGE_INTERVAL only
+    LOCAL_POSITION_NED: 0.0      # POSITION group; sent only once the EKF is ready
+    ODOMETRY: null               # ArduCopter does not send ODOMETRY
+    HIGHRES_IMU: 0.0             # by SET_MESSAGE_INTERVAL only
+    GLOBAL_POSITION_INT: 0.0     # POSITION group; sent only once the EKF is ready
+    BATTERY_STATUS: 0.0          # EXTRA3 group
+    TIMESYNC: 0.1                # assumption: ArduPilot's periodic TIMESYNC request, ~every 10 s
+    SYSTEM_TIME: 0.0             # EXTRA3 group
+    HOME_POSITION: 0.0
+    ATTITUDE_TARGET: 0.0
+    POSITION_TARGET_LOCAL_NED: 0.0
+  params:
+    GUID_OPTIONS: 0              # int32; bit 3 (8): SET_ATTITUDE_TARGET thrust is thrust, else climb rate
+    GUID_TIMEOUT: 3.0            # s
+    DISARM_DELAY: 10             # int8 s
+    WPNAV_SPEED_UP: 250.0        # cm/s
+    WPNAV_SPEED_DN: 150.0        # cm/s
+    LAND_SPEED: 50.0             # cm/s
+    RTL_ALT: 1500.0              # cm
+    MOT_THST_HOVER: 0.5          # the mock's quad-x hovers at 0.5 (ArduCopter's SITL quad reads 0.38)
+  ekf_ready_s: 5.0               # real SITL: 20-40 s; short so tests are quick
+  takeoff_spool_s: 3.0           # observed: the climb starts ~3 s after the NAV_TAKEOFF ACK
+  default_takeoff_alt_m: 2.5
+  flight_sw_version: [4, 7, 0]

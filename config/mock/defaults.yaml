@@ -1,0 +1,48 @@
+# Mock vehicle (sitl_mock) defaults shared by both personalities. Personality files (px4.yaml,
+# ardupilot.yaml) override these; a mock scenario file (--scenario) and --set KEY=VALUE override both.
+# Units are in the key names; frames: NED world, FRD body (MAVLink's).
+personality: px4                 # px4 | ardupilot
+vehicle: quad-x                  # config/vehicles/<name>.yaml or a path
+physics_dt_s: 0.001              # 1 kHz rigid-body step (sitl_mock/multirotor.py), whole microseconds
+initial:
+  position_ned_m: [0.0, 0.0, 0.0]   # relative to home; z = 0 is on the ground
+  yaw_deg: 0.0                      # heading, deg clockwise from north
+home:                            # PX4 SITL's default home (Zurich, PX4_HOME_LAT/LON/ALT)
+  lat_deg: 47.397742
+  lon_deg: 8.545594
+  alt_amsl_m: 488.0
+wind_ned_m_s: [0.0, 0.0, 0.0]    # constant air velocity, NED m/s
+disturbance: []                  # shared disturbance models (sitl_mock/disturbances.py); x, y, z in ENU m/s^2
+battery:                         # reported only; it never drains
+  cells: 4
+  cell_voltage_v: 4.0
+  current_a: 0.5
+  remaining_pct: 100
+link:
+  udp_listen: null               # set per personality
+  udp_send: null
+  tcp: null
+  system_id: 1
+  component_id: 1                # MAV_COMP_ID_AUTOPILOT1 (MAVSDK only discovers compid 1)
+  coalesce_frames: true          # frames of one batch of steps share UDP datagrams of <= 1200 B (PX4 packs too)
+time:
+  lockstep: false                # --lockstep: honour SYSTEM_TIME grants (see sitl_mock/vehicle.py)
+  speedup: 1.0                   # simulated s per wall s when free-running (1e9: as fast as possible)
+  lockstep_timeout_wall_s: 0.5   # no grant for this long (wall) -> free-run at speedup, counted as a stall
+  hold_until_first_grant: false  # lockstep: stay at t = 0 until the first grant (deterministic start)
+  epoch_unix_us: 1700000000000000  # time_unix_usec = epoch + sim time (2023-11-14T22:13:20Z)
+  max_batch_steps: 20            # physics steps between event-loop yields (sockets served in between)
+faults:                          # link faults, per direction (inbound = to the vehicle); sim-clock times
+  seed: 1
+  inbound:  {loss_pct: 0.0, latency_ms: 0.0, jitter_ms: 0.0, duplicate_pct: 0.0, reorder_pct: 0.0,
+             corrupt_pct: 0.0, blackout_s: []}
+  outbound: {loss_pct: 0.0, latency_ms: 0.0, jitter_ms: 0.0, duplicate_pct: 0.0, reorder_pct: 0.0,
+             corrupt_pct: 0.0, blackout_s: []}
+guidance:                        # internal controller of Hold / Land / Takeoff / failsafes (CascadedPid)
+  rate_hz: 250.0                 # runs at 250 Hz simulated (PX4 mc_pos_control follows the EKF, ~100-250 Hz)
+  attitude_p: 6.5                # MC_ROLL_P / MC_PITCH_P, for attitude (not rate) setpoints
+  max_rate_rad_s: 3.84           # MC_ROLLRATE_MAX 220 deg/s
+  arrive_radius_m: 0.15          # a takeoff / return leg is done within this distance
+position_control:                # overrides of config/controllers/defaults.yaml + pid.yaml for the internal controller
+  pid:
+    max_vel_down_m_s: 1.5        # MPC_Z_VEL_MAX_DN

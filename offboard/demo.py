@@ -1,0 +1,134 @@
+"""``offboard demo``: the daemon flies the paper's hover scenario against the embedded mock vehicle.
+
+The mock (``sitl_mock``) runs in-process in lockstep; the daemon talks to it over real loopback UDP
+on free ports, exactly as it would to PX4 SITL (14580/14540) — the same code path as ``offboard
+run``. Simulated time advances only as fast as the daemon grants it, so the flight is
+deterministic and runs many times faster than real time.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from offboard.conf import ConfigError, Layers, read_yaml
+from offboard.daemon.config import DaemonSettings, load_daemon_settings
+from offboard.daemon.daemon import DaemonResult, OffboardDaemon
+from offboard.daemon.mission import Hover, load_mission
+from offboard.metrics import flight_metrics
+from offboard.plots import plots_available, write_figures
+from offboard.scenario import CONFIG_DIR
+from sitl_mock.config import MockConfig, load_mock_config
+from sitl_mock.disturbances import DisturbanceSet
+from sitl_mock.testing import free_port
+from sitl_mock.vehicle import MockVehicle
+
+DEFAULT_DEMO = CONFIG_DIR / "scenarios" / "demo.yaml"
+
+
+@dataclass
+class DemoRun:
+    metrics: dict[str, Any]
+    result: DaemonResult
+    mock: MockVehicle
+    settings: DaemonSettings
+    mock_config: MockConfig
+    wall_time_s: float
+
+
+def _sections(scenario: str | Path | None, sets: list[str]) -> tuple[Layers, str]:
+    path = Path(scenario) if scenario else DEFAULT_DEMO
+    layers = Layers().add(read_yaml(path), str(path)).add_sets(sets)
+    unknown = set(layers.data) - {"name", "description", "mission", "mock", "offboard"}
+    if unknown:
+        key = sorted(unknown)[0]
+        raise ConfigError(f"{layers.source_of(key)}: {key}: unknown key (known: name, description, mission, "
+                          "mock, offboard)")
+    return layers, str(path)
+
+
+async def run_demo(personality: str = "px4", scenario: str | Path | None = None, sets: list[str] | None = None,
+                   lockstep: bool = True) -> DemoRun:
+    layers, source = _sections(scenario, list(sets or []))
+    p_vehicle, p_client = free_port(), free_port()
+    link = {"udp_listen": f"127.0.0.1:{p_vehicle}", "udp_send": f"127.0.0.1:{p_client}", "tcp": None}
+    time_cfg = {"lockstep": lockstep, "hold_until_first_grant": lockstep, "speedup": 1e9 if lockstep else 1.0}
+    mock_cfg = load_mock_config(personality, overrides=[(layers.get("mock", {}) or {}, source),
+                                                        ({"link": link, "time": time_cfg}, "offboard demo")])
+    settings = load_daemon_settings(overrides=[(layers.get("offboard", {}) or {}, source)])
+    mission = load_mission(str(layers.get("mission", "paper-hover")))
+    wall0 = time.monotonic()
+    daemon = OffboardDaemon(settings, mission, f"udpin:127.0.0.1:{p_client}", lockstep=lockstep,
+                            remotes=(("127.0.0.1", p_vehicle),))
+    task = asyncio.get_running_loop().create_task(daemon.run(), name="daemon")
+    await daemon.link_open.wait()  # the vehicle's first frames must find our socket open
+    async with MockVehicle(mock_cfg) as mock:
+        result = await task
+    wall = time.monotonic() - wall0
+    series = {k: np.asarray(v, dtype=float) for k, v in result.record.rows.items()}
+    hover = next((s for s in mission.segments if isinstance(s, Hover)), None)
+    metrics: dict[str, Any] = {"scenario": str(layers.get("name", "demo")), "personality": personality,
+                               "variant": settings.controller.variant}
+    if series and hover is not None and result.offboard_start_s is not None:
+        dist = DisturbanceSet(mock_cfg.disturbance)
+        d_rows = [dist.at(t) for t in series["t_s"]]
+        d_true = {c: np.array([row[i] for row in d_rows]) for i, c in enumerate(("x", "y", "z"))}
+        series.update({f"d_{c}": v for c, v in d_true.items()})
+        result.record.rows.update({f"d_{c}": list(v) for c, v in d_true.items()})
+        metrics.update(flight_metrics(series, hover.target_enu_m, hover.yaw_rad, result.offboard_start_s,
+                                      d_true=d_true, max_tilt_limit_rad=settings.controller.limits.max_tilt_rad))
+    metrics.update({
+        "ok": result.ok, "reason": result.reason,
+        "loop_rate_hz": (result.loop.get("ticks") or 0) / max(mock.sim_time_s, 1e-9),
+        "loop_rate_wall_hz": result.loop.get("loop_rate_hz"),
+        "latency_p50_ms": result.loop.get("latency_p50_ms"), "latency_p99_ms": result.loop.get("latency_p99_ms"),
+        "mode_changes": result.modes, "landed": bool(mock.truth.landed if hasattr(mock.truth, "landed") else
+                                                     result.landed),
+        "disarmed": not mock.armed, "sim_time_s": mock.sim_time_s, "wall_time_s": wall,
+        "events": [f"{t:.3f} {e}" for t, e in result.events],
+    })
+    return DemoRun(metrics, result, mock, settings, mock_cfg, wall)
+
+
+def write_demo_outputs(run: DemoRun, out_dir: Path, figures: bool = True) -> None:
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "metrics.json").write_text(json.dumps(run.metrics, indent=2, default=str) + "\n")
+    series = {k: np.asarray(v, dtype=float) for k, v in run.result.record.rows.items()}
+    if series:
+        np.savez_compressed(out_dir / "series.npz", **series)
+        if figures and plots_available():
+            write_figures(series, out_dir, title=f"(demo, {run.metrics['personality']})")
+
+
+def format_demo(m: dict[str, Any]) -> str:
+    def f(key: str, scale: float = 1.0, unit: str = "", digits: int = 2) -> str:
+        v = m.get(key)
+        return "—" if v is None else f"{v * scale:.{digits}f}{unit}"
+
+    return "\n".join([
+        f"demo ({m['personality']}, {m['variant']}): {'ok' if m.get('ok') else 'FAILED'} — {m.get('reason')}",
+        f"  modes: {' → '.join(m.get('mode_changes', []))}",
+        f"  settle (5 cm) after offboard: {f('settle_time_s', unit=' s')}",
+        f"  RMS hover error, last 10 s: {f('rms_position_error_m', 1e3, ' mm')}   "
+        f"final yaw error: {f('final_yaw_error_rad', 1e3, ' mrad')}",
+        f"  max tilt: {f('max_tilt_rad', 57.29578, '°', 1)} (commanded {f('max_commanded_tilt_rad', 57.29578, '°', 1)})"
+        f"   thrust: {f('thrust_norm_min', digits=3)}..{f('thrust_norm_max', digits=3)}",
+        f"  landed: {m.get('landed')}  disarmed: {m.get('disarmed')}",
+        f"  loop: {f('loop_rate_hz', unit=' Hz', digits=1)} (vehicle time), latency p50/p99 "
+        f"{f('latency_p50_ms', unit=' ms', digits=3)} / {f('latency_p99_ms', unit=' ms', digits=3)}",
+        f"  simulated {f('sim_time_s', unit=' s', digits=1)} in {f('wall_time_s', unit=' s', digits=1)} wall",
+    ])
+
+
+def main_demo(personality: str, scenario: str | None, sets: list[str], out: Path, figures: bool = True) -> int:
+    run = asyncio.run(run_demo(personality, scenario, sets))
+    write_demo_outputs(run, out, figures)
+    print(format_demo(run.metrics))
+    print(f"\nwrote {out}/")
+    return 0 if run.metrics.get("ok") and run.metrics.get("disarmed") else 1

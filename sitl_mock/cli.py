@@ -1,0 +1,113 @@
+"""``sitl-mock``: run the MAVLink mock vehicle until Ctrl-C / SIGTERM.
+
+    sitl-mock                                   # PX4: listen 127.0.0.1:14580, send to 127.0.0.1:14540
+    sitl-mock --personality ardupilot           # ArduCopter: TCP server 127.0.0.1:5760
+    sitl-mock --lockstep --set px4.params.COM_OBL_RC_ACT=5
+    sitl-mock --scenario my-mock.yaml --set wind_ned_m_s=[2,0,0] --speedup 5
+
+Prints one line per mode, arming, failsafe or lockstep change (simulated time first). Exit status 0
+on Ctrl-C / SIGTERM, 2 on a configuration error, 1 if the simulation failed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import contextlib
+import signal
+import sys
+from collections.abc import Sequence
+from typing import Any
+
+from offboard.conf import ConfigError
+from offboard.mavlink.url import UrlError
+from sitl_mock.config import PERSONALITIES, MockConfig, load_mock_config
+from sitl_mock.vehicle import MockEvent, MockVehicle
+
+PRINTED_KINDS = frozenset({"mode", "arming", "failsafe", "lockstep"})
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="sitl-mock", description="A pure-Python MAVLink quadrotor (PX4 / ArduPilot).")
+    ap.add_argument("--personality", choices=PERSONALITIES, help="autopilot to imitate (default: px4)")
+    ap.add_argument("--vehicle", help="vehicle name (config/vehicles/NAME.yaml) or file")
+    ap.add_argument("--scenario", help="mock scenario YAML overriding config/mock/*.yaml")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="override a configuration key, e.g. px4.params.COM_OF_LOSS_T=2 (repeatable)")
+    ap.add_argument("--udp-listen", metavar="HOST:PORT", help="UDP port to listen on (replies go to senders)")
+    ap.add_argument("--udp-send", metavar="HOST:PORT", help="fixed UDP destination")
+    ap.add_argument("--tcp", metavar="HOST:PORT", help="serve MAVLink on TCP")
+    timing = ap.add_mutually_exclusive_group()
+    timing.add_argument("--speedup", type=float, help="simulated seconds per wall second (1e9: as fast as possible)")
+    timing.add_argument("--lockstep", action="store_true", help="advance only as SYSTEM_TIME grants arrive")
+    return ap
+
+
+def config_from_args(args: argparse.Namespace) -> MockConfig:
+    link: dict[str, Any] = {}
+    for key in ("udp_listen", "udp_send", "tcp"):
+        value = getattr(args, key)
+        if value is not None:
+            link[key] = value
+    overrides: list[tuple[dict[str, Any], str]] = []
+    if link:
+        overrides.append(({"link": link}, "command line"))
+    if args.speedup is not None:
+        overrides.append(({"time": {"speedup": args.speedup, "lockstep": False}}, "--speedup"))
+    if args.lockstep:
+        overrides.append(({"time": {"lockstep": True}}, "--lockstep"))
+    return load_mock_config(args.personality, args.vehicle, args.scenario, args.set, overrides)
+
+
+def print_event(ev: MockEvent) -> None:
+    if ev.kind in PRINTED_KINDS:
+        print(f"{ev.t_s:10.3f}  {ev.kind:9s} {ev.detail}", flush=True)
+
+
+async def run(cfg: MockConfig) -> int:
+    loop = asyncio.get_running_loop()
+    stop = asyncio.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        with contextlib.suppress(NotImplementedError, RuntimeError):
+            loop.add_signal_handler(sig, stop.set)
+    veh = MockVehicle(cfg, on_event=print_event)
+    try:
+        await veh.start()
+    except (ConnectionError, UrlError) as exc:
+        print(f"sitl-mock: {exc}", file=sys.stderr)
+        return 2
+    link = cfg.link
+    where = ", ".join(f"{k} {v}" for k, v in (("udp listen", link.udp_listen), ("udp send", link.udp_send),
+                                               ("tcp", link.tcp)) if v)
+    timing = "lockstep" if cfg.time.lockstep else f"speedup {cfg.time.speedup:g}"
+    print(f"sitl-mock: {cfg.personality} {cfg.plant.name} sysid {link.system_id}; {where}; {timing}", flush=True)
+    sim = asyncio.ensure_future(veh.run_forever())
+    stopper = asyncio.ensure_future(stop.wait())
+    try:
+        await asyncio.wait({sim, stopper}, return_when=asyncio.FIRST_COMPLETED)
+    finally:
+        stopper.cancel()
+        sim.cancel()
+        await veh.stop()
+    if veh.failed is not None:
+        print(f"sitl-mock: simulation failed: {veh.failed!r}", file=sys.stderr)
+        return 1
+    print(f"sitl-mock: stopped at t = {veh.sim_time_s:.3f} s", flush=True)
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        cfg = config_from_args(args)
+    except ConfigError as exc:
+        print(f"sitl-mock: {exc}", file=sys.stderr)
+        return 2
+    try:
+        return asyncio.run(run(cfg))
+    except KeyboardInterrupt:  # a second Ctrl-C during shutdown
+        return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

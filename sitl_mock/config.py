@@ -1,0 +1,333 @@
+"""Typed configuration of the MAVLink mock vehicle (:class:`MockConfig`), loaded strictly from YAML.
+
+Every value lives in ``config/mock/*.yaml``, none in code. Resolution order (later wins, key by key):
+
+1. ``config/controllers/defaults.yaml`` + ``pid.yaml`` under ``position_control`` (the internal
+   PX4-style position controller used by Hold / Land / Takeoff / failsafes), and the vehicle file
+   under both ``plant`` (what is simulated) and ``position_control.model`` (what that controller
+   believes);
+2. ``config/mock/defaults.yaml``;
+3. ``config/mock/<personality>.yaml`` (``px4.yaml`` or ``ardupilot.yaml``);
+4. a mock scenario file (``--scenario``), then ``--set KEY=VALUE`` overrides, then the CLI's own
+   flags (``--udp-listen`` …).
+
+Errors name the dotted key and the file it came from (:mod:`offboard.conf`). Parameter values
+(``px4.params``, ``ardupilot.params``) are typed per parameter, so a typo in a parameter name is an
+error, not a silently unused value.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+from offboard.conf import CONFIG_DIR, ConfigError, Layers, bounds, build, read_yaml
+from offboard.control.config import ControllerConfig
+from offboard.scenario import controller_layers
+from offboard.vehicle import VehicleParams, vehicle_file
+from sitl_mock.disturbances import DisturbanceSpec
+
+Vec3 = tuple[float, float, float]
+Personality = Literal["px4", "ardupilot"]
+PERSONALITIES: tuple[str, ...] = ("px4", "ardupilot")
+MOCK_CONFIG_DIR = CONFIG_DIR / "mock"
+
+
+@dataclass(frozen=True, slots=True)
+class TimeConfig:
+    """How simulated time relates to wall time (see :mod:`sitl_mock.vehicle` for the lockstep protocol)."""
+
+    #: Honour lockstep grants (SYSTEM_TIME from a peer). False: SYSTEM_TIME from peers is ignored.
+    lockstep: bool
+    #: Free-running speed, simulated seconds per wall second (a huge value = as fast as possible).
+    speedup: float = field(metadata=bounds(gt=0))
+    #: Lockstep disengages when no grant arrived for this long (wall clock), s.
+    lockstep_timeout_wall_s: float = field(metadata=bounds(gt=0))
+    #: With lockstep, stay at t = 0 until the first grant instead of free-running (deterministic start).
+    hold_until_first_grant: bool
+    #: time_unix_usec = epoch + simulated time, so every run reports the same wall-clock dates, µs.
+    epoch_unix_us: int = field(metadata=bounds(ge=0))
+    #: Physics steps between two yields to the event loop (sockets are served in between).
+    max_batch_steps: int = field(metadata=bounds(ge=1))
+
+
+@dataclass(frozen=True, slots=True)
+class LinkConfig:
+    """MAVLink endpoints as ``HOST:PORT`` (null: not opened) and the vehicle's ids."""
+
+    #: UDP port the vehicle listens on; it replies to every sender (PX4 SITL: 127.0.0.1:14580).
+    udp_listen: str | None
+    #: Fixed UDP destination, sent to whether or not it spoke first (PX4 SITL: 127.0.0.1:14540).
+    udp_send: str | None
+    #: TCP server (ArduPilot SITL SERIAL0: 127.0.0.1:5760).
+    tcp: str | None
+    system_id: int = field(metadata=bounds(ge=1, le=255))
+    component_id: int = field(metadata=bounds(ge=1, le=255))
+    #: Pack the frames produced in one batch of physics steps into as few UDP datagrams of at most
+    #: 1200 bytes as fit (PX4 also packs its UDP output); false: one datagram per frame.
+    coalesce_frames: bool
+
+    def __post_init__(self) -> None:
+        if self.udp_listen is None and self.tcp is None:
+            raise ValueError("at least one of udp_listen and tcp must be set")
+        if self.udp_send is not None and self.udp_listen is None:
+            raise ValueError("udp_send needs udp_listen (the socket it sends from)")
+        for name in ("udp_listen", "udp_send", "tcp"):
+            value = getattr(self, name)
+            if value is not None:
+                split_host_port(value, name)
+
+
+def split_host_port(text: str, what: str = "address") -> tuple[str, int]:
+    """``HOST:PORT`` → (host, port); ValueError naming *what* otherwise."""
+    host, sep, port = text.rpartition(":")
+    if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise ValueError(f"{what}: expected HOST:PORT with PORT in 1..65535, got {text!r}")
+    return host.strip("[]"), int(port)
+
+
+@dataclass(frozen=True, slots=True)
+class DirectionFaults:
+    """Faults injected on one direction of every link (inbound = to the vehicle)."""
+
+    loss_pct: float = field(metadata=bounds(ge=0, le=100))
+    #: Added delay on the simulated clock, ms (so lockstep runs stay deterministic).
+    latency_ms: float = field(metadata=bounds(ge=0))
+    #: Uniform ± jitter added to the latency, ms (the delay never goes below 0).
+    jitter_ms: float = field(metadata=bounds(ge=0))
+    duplicate_pct: float = field(metadata=bounds(ge=0, le=100))
+    #: Chance that a packet is held back and delivered after the next one.
+    reorder_pct: float = field(metadata=bounds(ge=0, le=100))
+    #: Chance that one random bit of a packet is flipped (the receiver sees a bad CRC).
+    corrupt_pct: float = field(metadata=bounds(ge=0, le=100))
+    #: Simulated-time windows [start, end) in which nothing passes, s.
+    blackout_s: list[tuple[float, float]] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        for start, end in self.blackout_s:
+            if not 0 <= start < end:
+                raise ValueError(f"blackout window [{start}, {end}) must have 0 <= start < end")
+
+    @property
+    def active(self) -> bool:
+        return bool(self.loss_pct or self.latency_ms or self.jitter_ms or self.duplicate_pct
+                    or self.reorder_pct or self.corrupt_pct or self.blackout_s)
+
+
+@dataclass(frozen=True, slots=True)
+class FaultsConfig:
+    #: Seed of the fault RNGs (each link and direction draws from its own generator).
+    seed: int
+    inbound: DirectionFaults
+    outbound: DirectionFaults
+
+
+@dataclass(frozen=True, slots=True)
+class HomeConfig:
+    """Home = the EKF origin = where the vehicle boots (GLOBAL_POSITION_INT, HOME_POSITION)."""
+
+    lat_deg: float = field(metadata=bounds(ge=-90, le=90))
+    lon_deg: float = field(metadata=bounds(ge=-180, le=180))
+    alt_amsl_m: float
+
+
+@dataclass(frozen=True, slots=True)
+class InitialConfig:
+    #: Boot position relative to home, NED m (z = 0: on the ground; z < 0 starts hovering there).
+    position_ned_m: Vec3
+    #: Boot heading, deg from north, clockwise.
+    yaw_deg: float
+
+
+@dataclass(frozen=True, slots=True)
+class BatteryConfig:
+    """A battery that never drains (BATTERY_STATUS / SYS_STATUS only report it)."""
+
+    cells: int = field(metadata=bounds(ge=1, le=10))
+    cell_voltage_v: float = field(metadata=bounds(gt=0))
+    current_a: float = field(metadata=bounds(ge=0))
+    remaining_pct: int = field(metadata=bounds(ge=0, le=100))
+
+
+@dataclass(frozen=True, slots=True)
+class StreamRates:
+    """Default rate of every telemetry stream, Hz (0: off until requested; null: the personality
+    does not know the message, so SET_MESSAGE_INTERVAL / REQUEST_MESSAGE for it fail)."""
+
+    HEARTBEAT: float | None = field(metadata=bounds(ge=0))
+    SYS_STATUS: float | None = field(metadata=bounds(ge=0))
+    EXTENDED_SYS_STATE: float | None = field(metadata=bounds(ge=0))
+    ATTITUDE: float | None = field(metadata=bounds(ge=0))
+    ATTITUDE_QUATERNION: float | None = field(metadata=bounds(ge=0))
+    LOCAL_POSITION_NED: float | None = field(metadata=bounds(ge=0))
+    ODOMETRY: float | None = field(metadata=bounds(ge=0))
+    HIGHRES_IMU: float | None = field(metadata=bounds(ge=0))
+    GLOBAL_POSITION_INT: float | None = field(metadata=bounds(ge=0))
+    BATTERY_STATUS: float | None = field(metadata=bounds(ge=0))
+    TIMESYNC: float | None = field(metadata=bounds(ge=0))
+    SYSTEM_TIME: float | None = field(metadata=bounds(ge=0))
+    HOME_POSITION: float | None = field(metadata=bounds(ge=0))
+    ATTITUDE_TARGET: float | None = field(metadata=bounds(ge=0))
+    POSITION_TARGET_LOCAL_NED: float | None = field(metadata=bounds(ge=0))
+
+    def items(self) -> list[tuple[str, float | None]]:
+        return [(name, getattr(self, name)) for name in self.__slots__]  # type: ignore[attr-defined]
+
+
+@dataclass(frozen=True, slots=True)
+class Px4Params:
+    """The PX4 parameters the mock honours, with PX4's names, units and types (int32 / float)."""
+
+    COM_OF_LOSS_T: float = field(metadata=bounds(ge=0))  #: s, offboard setpoint timeout
+    COM_OBL_RC_ACT: int = field(metadata=bounds(ge=0, le=7))  #: offboard-loss action
+    MPC_THR_HOVER: float = field(metadata=bounds(gt=0, lt=1))  #: hover thrust of the internal controller
+    COM_DISARM_PRFLT: float  #: s, auto-disarm when not taking off after arming (≤ 0: off)
+    COM_DISARM_LAND: float  #: s, auto-disarm after landing (≤ 0: off)
+    MPC_LAND_SPEED: float = field(metadata=bounds(gt=0))  #: m/s, AUTO.LAND descent
+    MPC_TKO_SPEED: float = field(metadata=bounds(gt=0))  #: m/s, AUTO.TAKEOFF climb
+    MIS_TAKEOFF_ALT: float = field(metadata=bounds(gt=0))  #: m above home, default takeoff altitude
+    RTL_RETURN_ALT: float = field(metadata=bounds(ge=0))  #: m above home, AUTO.RTL return altitude
+
+
+@dataclass(frozen=True, slots=True)
+class Px4Config:
+    streams: StreamRates
+    params: Px4Params
+    #: Observed: POSCTL entered as a failsafe with no RC connected descends at about this speed, m/s.
+    posctl_no_rc_descent_m_s: float = field(metadata=bounds(ge=0))
+    #: AUTOPILOT_VERSION.flight_sw_version as (major, minor, patch).
+    flight_sw_version: tuple[int, int, int]
+
+
+@dataclass(frozen=True, slots=True)
+class ArduPilotParams:
+    """The ArduCopter parameters the mock honours (names, units and types as ArduCopter's)."""
+
+    GUID_OPTIONS: int = field(metadata=bounds(ge=0))  #: int32 bitmask; bit 3 (8): thrust is thrust
+    GUID_TIMEOUT: float = field(metadata=bounds(ge=0))  #: s, attitude-target timeout (min 0.1 used)
+    DISARM_DELAY: int = field(metadata=bounds(ge=0, le=127))  #: int8 s, auto-disarm on the ground (0 off)
+    WPNAV_SPEED_UP: float = field(metadata=bounds(gt=0))  #: cm/s, climb rate at thrust 1 (climb mode)
+    WPNAV_SPEED_DN: float = field(metadata=bounds(gt=0))  #: cm/s, descent rate at thrust 0
+    LAND_SPEED: float = field(metadata=bounds(gt=0))  #: cm/s, LAND descent
+    RTL_ALT: float = field(metadata=bounds(ge=0))  #: cm, RTL return altitude
+    MOT_THST_HOVER: float = field(metadata=bounds(gt=0, lt=1))  #: hover thrust of the internal controller
+
+
+@dataclass(frozen=True, slots=True)
+class ArduPilotConfig:
+    streams: StreamRates
+    params: ArduPilotParams
+    #: Simulated seconds after boot until the "EKF" has a position (LOCAL_POSITION_NED, arming).
+    ekf_ready_s: float = field(metadata=bounds(ge=0))
+    #: Observed: the NAV_TAKEOFF climb starts this long after the ACK (motor spool-up), s.
+    takeoff_spool_s: float = field(metadata=bounds(ge=0))
+    #: Default NAV_TAKEOFF altitude when param7 is 0 or not finite, m.
+    default_takeoff_alt_m: float = field(metadata=bounds(gt=0))
+    flight_sw_version: tuple[int, int, int]
+
+
+@dataclass(frozen=True, slots=True)
+class GuidanceConfig:
+    """The internal position controller (:class:`offboard.control.pid.CascadedPid`)."""
+
+    #: Rate at which it runs in simulated time, Hz (PX4 mc_pos_control runs at the EKF rate).
+    rate_hz: float = field(metadata=bounds(gt=0))
+    #: Attitude P gain for attitude setpoints (PX4 MC_ROLL_P), 1/s.
+    attitude_p: float = field(metadata=bounds(gt=0))
+    #: Largest body rate the attitude P loop commands, rad/s.
+    max_rate_rad_s: float = field(metadata=bounds(gt=0))
+    #: Distance at which a takeoff / return leg counts as reached, m.
+    arrive_radius_m: float = field(metadata=bounds(gt=0))
+
+
+@dataclass(frozen=True, slots=True)
+class MockConfig:
+    personality: Personality
+    #: Vehicle name (``config/vehicles/NAME.yaml``) or path; loaded into ``plant``.
+    vehicle: str
+    #: Physics step, s (a whole number of microseconds).
+    physics_dt_s: float = field(metadata=bounds(gt=0, le=0.005))
+    initial: InitialConfig
+    home: HomeConfig
+    #: Constant wind, NED m/s (air velocity).
+    wind_ned_m_s: Vec3
+    #: Shared disturbance models (:mod:`sitl_mock.disturbances`): x, y, z are ENU m/s².
+    disturbance: list[DisturbanceSpec]
+    battery: BatteryConfig
+    link: LinkConfig
+    time: TimeConfig
+    faults: FaultsConfig
+    guidance: GuidanceConfig
+    plant: VehicleParams
+    position_control: ControllerConfig
+    #: The personality's own section; only the active personality's file is loaded.
+    px4: Px4Config | None = None
+    ardupilot: ArduPilotConfig | None = None
+
+    def __post_init__(self) -> None:
+        us = self.physics_dt_s * 1e6
+        if abs(us - round(us)) > 1e-6:
+            raise ValueError(f"physics_dt_s ({self.physics_dt_s}) must be a whole number of microseconds")
+        if not all(math.isfinite(v) for v in self.wind_ned_m_s):
+            raise ValueError("wind_ned_m_s must be finite")
+        if getattr(self, self.personality) is None:
+            raise ValueError(f"personality {self.personality!r} needs its {self.personality!r} section "
+                             f"(config/mock/{self.personality}.yaml)")
+
+    @property
+    def physics_dt_us(self) -> int:
+        return round(self.physics_dt_s * 1e6)
+
+    @property
+    def streams(self) -> StreamRates:
+        section = self.px4 if self.personality == "px4" else self.ardupilot
+        assert section is not None  # checked in __post_init__
+        return section.streams
+
+
+def load_mock_config(personality: str | None = None, vehicle: str | None = None,
+                     scenario: str | Path | None = None, sets: Sequence[str] = (),
+                     overrides: Sequence[tuple[Mapping[str, Any], str]] = ()) -> MockConfig:
+    """Load the mock's configuration (see the module docstring for the order of the layers).
+
+    *personality* / *vehicle* come from the CLI flags; *overrides* are extra (mapping, source) layers
+    applied last (the CLI's ``--udp-listen`` etc.).
+    """
+    defaults = MOCK_CONFIG_DIR / "defaults.yaml"
+    top = Layers().add_file(defaults)
+    if scenario is not None:
+        top.add_file(scenario)
+    top.add_sets(list(sets))
+    if personality is not None:
+        top.add({"personality": personality}, "--personality")
+    if vehicle is not None:
+        top.add({"vehicle": vehicle}, "--vehicle")
+    # The personality file goes *under* the scenario and --set, so a scenario may override it.
+    pers = top.get("personality")
+    if pers not in PERSONALITIES:
+        raise ConfigError(f"{top.source_of('personality')}: personality: {pers!r} is not one of "
+                          f"{list(PERSONALITIES)}")
+    layers = Layers()
+    controller_layers(layers, "pid", ("position_control",))
+    veh = top.get("vehicle")
+    if not isinstance(veh, str):
+        raise ConfigError(f"{top.source_of('vehicle')}: vehicle: expected a vehicle name or file, got {veh!r}")
+    vfile = vehicle_file(veh)
+    vdata = read_yaml(vfile)
+    layers.add(vdata, str(vfile), ("plant",))
+    layers.add(vdata, str(vfile), ("position_control", "model"))
+    layers.add_file(defaults)
+    layers.add_file(MOCK_CONFIG_DIR / f"{pers}.yaml")
+    if scenario is not None:
+        layers.add_file(scenario)
+    layers.add_sets(list(sets))
+    if personality is not None:
+        layers.add({"personality": personality}, "--personality")
+    if vehicle is not None:
+        layers.add({"vehicle": vehicle}, "--vehicle")
+    for mapping, source in overrides:
+        layers.add(mapping, source)
+    return build(MockConfig, layers.data, layers)

@@ -1,0 +1,138 @@
+"""Link faults for one direction of one link: loss, latency + jitter, duplicates, reordering,
+corrupted bytes and blackout windows, all on the **simulated** clock and from a seeded RNG.
+
+Why the simulated clock: in lockstep the simulated clock is the only one both ends agree on, so a
+latency measured on it delays a packet by the same number of physics steps in every run and the run
+stays deterministic; free-running at a speedup it scales with the simulation like PX4 SITL timeouts do.
+
+Per packet, in order: blackout (dropped while ``start <= t < end``) → loss → corruption (one random
+bit flipped: the receiver sees a bad CRC) → duplication (a second copy, with its own delay) →
+reordering (held back and released right after the next packet) → latency (released once the
+simulated clock reaches ``t + latency ± jitter``, never below ``t``). Packets with the same release
+time keep their order.
+
+The injector is generic over the packet type (``bytes`` outbound, a transport ``Chunk`` inbound);
+``deliver`` receives each packet when it is due and ``corrupt`` returns a damaged copy.
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+import random
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Generic, TypeVar
+
+from sitl_mock.config import DirectionFaults
+
+P = TypeVar("P")
+
+#: A packet held back for reordering is released anyway when nothing followed it for this long.
+REORDER_MAX_HOLD_US = 100_000
+
+
+@dataclass
+class FaultStats:
+    passed: int = 0
+    lost: int = 0
+    blacked_out: int = 0
+    corrupted: int = 0
+    duplicated: int = 0
+    reordered: int = 0
+    delayed: int = 0
+
+
+def flip_bit(data: bytes, rng: random.Random) -> bytes:
+    """*data* with one random bit inverted (past the first byte, so the frame is still recognised)."""
+    if not data:
+        return data
+    buf = bytearray(data)
+    i = rng.randrange(1, len(buf)) if len(buf) > 1 else 0
+    buf[i] ^= 1 << rng.randrange(8)
+    return bytes(buf)
+
+
+class FaultInjector(Generic[P]):
+    """Applies :class:`~sitl_mock.config.DirectionFaults` to a stream of packets."""
+
+    def __init__(self, cfg: DirectionFaults, seed: int, deliver: Callable[[P], None],
+                 corrupt: Callable[[P, random.Random], P]) -> None:
+        self.cfg = cfg
+        self.active = cfg.active
+        self.rng = random.Random(seed)
+        self.deliver = deliver
+        self._corrupt = corrupt
+        self._blackouts_us = [(round(a * 1e6), round(b * 1e6)) for a, b in cfg.blackout_s]
+        self._queue: list[tuple[int, int, P]] = []
+        self._seq = itertools.count()
+        self._held: P | None = None
+        self._held_release_us = 0
+        self.stats = FaultStats()
+
+    def _chance(self, pct: float) -> bool:
+        return pct > 0.0 and self.rng.random() * 100.0 < pct
+
+    def in_blackout(self, now_us: int) -> bool:
+        return any(a <= now_us < b for a, b in self._blackouts_us)
+
+    def push(self, packet: P, now_us: int) -> None:
+        """Offer one packet at simulated time *now_us*."""
+        if not self.active:
+            self.stats.passed += 1
+            self.deliver(packet)
+            return
+        cfg = self.cfg
+        if self._blackouts_us and self.in_blackout(now_us):
+            self.stats.blacked_out += 1
+            return
+        if self._chance(cfg.loss_pct):
+            self.stats.lost += 1
+            return
+        if self._chance(cfg.corrupt_pct):
+            packet = self._corrupt(packet, self.rng)
+            self.stats.corrupted += 1
+        copies = 2 if self._chance(cfg.duplicate_pct) else 1
+        self.stats.duplicated += copies - 1
+        for _ in range(copies):
+            delay = self._delay_us()
+            self.stats.delayed += delay > 0
+            release = now_us + delay
+            if self._held is None and self._chance(cfg.reorder_pct):
+                self._held, self._held_release_us = packet, release
+                self.stats.reordered += 1
+                continue
+            self._enqueue(release, packet)
+            if self._held is not None:  # the held packet goes right after this one
+                held, self._held = self._held, None
+                self._enqueue(max(release, self._held_release_us), held)
+        self.release(now_us)
+
+    def _delay_us(self) -> int:
+        cfg = self.cfg
+        if not cfg.latency_ms and not cfg.jitter_ms:
+            return 0
+        ms = cfg.latency_ms + (self.rng.uniform(-cfg.jitter_ms, cfg.jitter_ms) if cfg.jitter_ms else 0.0)
+        return max(0, round(ms * 1000.0))
+
+    def _enqueue(self, release_us: int, packet: P) -> None:
+        heapq.heappush(self._queue, (release_us, next(self._seq), packet))
+
+    def release(self, now_us: int) -> None:
+        """Deliver every queued packet whose release time has come."""
+        if self._held is not None and now_us >= self._held_release_us + REORDER_MAX_HOLD_US:
+            held, self._held = self._held, None  # nothing followed it: let it go rather than lose it
+            self._enqueue(now_us, held)
+        q = self._queue
+        while q and q[0][0] <= now_us:
+            _, _, packet = heapq.heappop(q)
+            self.stats.passed += 1
+            self.deliver(packet)
+
+    @property
+    def pending(self) -> int:
+        return len(self._queue) + (self._held is not None)
+
+    @property
+    def next_release_us(self) -> int | None:
+        return self._queue[0][0] if self._queue else None

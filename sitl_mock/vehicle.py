@@ -1,0 +1,564 @@
+"""The MAVLink mock vehicle: physics at a fixed step in simulated time, a personality (PX4 or
+ArduPilot), telemetry streams and one or more MAVLink links, run on asyncio.
+
+    async with MockVehicle(load_mock_config(sets=["time.speedup=20"])) as veh:
+        await veh.clock.sleep_until(5.0)          # wait for 5 s of *simulated* time
+        print(veh.mode, veh.armed, veh.truth.pos_ned_m)
+
+**Time.** Simulated time advances in whole physics steps (``physics_dt_s``, 1 ms by default) and
+is kept as an integer number of microseconds, published on :attr:`MockVehicle.clock` (a
+:class:`~offboard.clock.ManualClock`, so tests and the CLI can wait in simulated time: the loop stops
+exactly at a sleeper's deadline). Per step, in order: the personality's command for the step → one
+physics step → the personality's timers and failsafes at the new time → delayed packets due →
+telemetry due at that time (streams at exact multiples of their interval). A batch of steps ends
+with its frames packed into as few datagrams per link as fit (``link.coalesce_frames``).
+
+*Free-running*: simulated time follows wall time × ``time.speedup`` (a huge speedup = as fast as the
+CPU allows), in batches of ``time.max_batch_steps`` steps with a yield to the event loop after each
+batch, so sockets are served even at full speed.
+
+*Lockstep* (``time.lockstep: true``), the protocol the daemon implements on the other side:
+
+1. A controller **grants** simulated time by sending SYSTEM_TIME with ``time_boot_ms = T``.
+2. While lockstep is *engaged* — a grant arrived within the last ``time.lockstep_timeout_wall_s``
+   of wall time — the mock advances physics as fast as it can but never beyond the newest grant.
+3. On reaching T it first emits all telemetry due at T, then sends its own SYSTEM_TIME
+   (``time_boot_ms = T``, ``time_unix_usec = time.epoch_unix_us + T``) on every link as the
+   **end-of-frame marker**, then waits for a newer grant. The marker bypasses link faults (it is
+   the clock, not telemetry); the regular SYSTEM_TIME stream is suppressed while engaged.
+4. Inbound messages are processed at all times (also while paused), in arrival order, at the
+   current simulated time; a setpoint applies from the next physics step on.
+5. A grant not newer than the current simulated time (a retry, or the first grant after the mock
+   free-ran past it) is answered at once with a marker carrying the current simulated time, so a
+   controller can learn where the mock is.
+6. No grant for ``lockstep_timeout_wall_s`` → disengage (``counters.lockstep_stalls`` += 1, event
+   "lockstep") and free-run at ``speedup`` until the next grant. Before the first grant the mock
+   free-runs too, unless ``time.hold_until_first_grant`` keeps it at t = 0.
+
+With a controller that waits for each marker before sending its setpoints and next grant, two runs
+are identical message for message (no wall clock enters the simulation; fault RNGs are seeded and
+their latencies count simulated time).
+
+**Links.** ``link.udp_listen`` (+ ``udp_send``, a fixed PX4-style destination; replies also go to
+every recent sender) and/or ``link.tcp`` (a server, ArduPilot-style), all through
+:class:`offboard.mavlink.connection.MavConnection`, MAVLink 2, sysid/compid from the config. Each link
+has its own stream table (SET_MESSAGE_INTERVAL applies per link) and fault injectors
+(:mod:`sitl_mock.faults`): chunk-level faults inbound before decoding, latency on decoded messages,
+everything on outbound frames. Lockstep grants (SYSTEM_TIME frames, cut out of their datagram) and
+markers bypass the faults: they are the clock (a grant delayed on the clock it advances would deadlock it).
+A malformed or unknown frame is counted by the codec and dropped; an exception in a message handler
+is counted (``handler_errors``) and never stops the vehicle.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import dataclasses
+import logging
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from offboard.clock import ManualClock
+from offboard.mavlink.connection import MavConnection
+from offboard.mavlink.transport import Chunk, UdpTransport
+from sitl_mock import telemetry as tm
+from sitl_mock.ardupilot import ArduPilot
+from sitl_mock.autopilot import Autopilot, Counters
+from sitl_mock.config import DirectionFaults, MockConfig, split_host_port
+from sitl_mock.disturbances import DisturbanceSet
+from sitl_mock.faults import FaultInjector, FaultStats, flip_bit
+from sitl_mock.multirotor import Multirotor, MultirotorState, NonFiniteCommandError
+from sitl_mock.px4 import Px4
+
+log = logging.getLogger(__name__)
+
+Vec3 = tuple[float, float, float]
+Quat = tuple[float, float, float, float]
+#: Coalesced frames are split into datagrams of at most this many bytes (below a typical MTU).
+MAX_DATAGRAM_BYTES = 1200
+_MSG_ID_SYSTEM_TIME = 2
+
+
+@dataclass(frozen=True, slots=True)
+class MockEvent:
+    """Something that changed: ``mode``, ``arming``, ``failsafe``, ``lockstep``, ``statustext``, ``ekf``..."""
+
+    t_s: float  #: simulated time
+    kind: str
+    detail: str
+
+
+@dataclass(frozen=True, slots=True)
+class TruthState:
+    """The simulated vehicle's true state (NED world relative to home, FRD body)."""
+
+    t_s: float
+    pos_ned_m: Vec3
+    vel_ned_m_s: Vec3
+    q_ned_frd: Quat
+    omega_frd_rad_s: Vec3
+    landed: bool
+    on_ground: bool
+
+
+@dataclass(frozen=True)
+class MockCounters:
+    """A snapshot of what was dropped, refused or ignored."""
+
+    #: Frames the codec rejected (bad CRC, bad length, unknown message id, truncated …), all links.
+    bad_frames: int
+    bad_frame_reasons: dict[str, int]
+    #: Setpoints ignored, by reason (non-finite, thrust out of range, not in GUIDED …).
+    ignored_setpoints: dict[str, int]
+    #: COMMAND_ACKs sent, by MAV_RESULT name.
+    commands_by_result: dict[str, int]
+    #: Commands addressed to another system/component (ignored without an ACK).
+    commands_not_for_us: int
+    #: Input chunks dropped by a full transport queue (the mock fell behind).
+    dropped_input: int
+    lockstep_stalls: int
+    #: Exceptions raised by a message handler (a bug; the message was dropped, the vehicle flies on).
+    handler_errors: int
+    faults_inbound: FaultStats
+    faults_outbound: FaultStats
+
+
+class Link:
+    """One MAVLink endpoint: connection, stream table, fault injectors and the output batch."""
+
+    def __init__(self, veh: MockVehicle, conn: MavConnection, index: int) -> None:
+        self.veh = veh
+        self.conn = conn
+        self.mav = conn.mav
+        self.index = index
+        self.streams = tm.StreamTable(veh.config.streams)
+        cfg = veh.config
+        faults = cfg.faults
+        self._coalesce = cfg.link.coalesce_frames
+        self._pending: list[bytes] = []
+        seed = faults.seed * 1000 + 10 * index
+        # Inbound: packet faults on raw chunks; latency/jitter on decoded messages (grants exempt).
+        chunk_faults = dataclasses.replace(faults.inbound, latency_ms=0.0, jitter_ms=0.0)
+        delay_faults = DirectionFaults(0.0, faults.inbound.latency_ms, faults.inbound.jitter_ms, 0.0, 0.0, 0.0, [])
+        self.inbound: FaultInjector[Chunk] = FaultInjector(chunk_faults, seed + 1, conn.dispatch, _corrupt_chunk)
+        self.inbound_delay: FaultInjector[Any] = FaultInjector(delay_faults, seed + 2, self._handle_now,
+                                                               lambda m, rng: m)
+        self.outbound: FaultInjector[bytes] = FaultInjector(faults.outbound, seed + 3, self._queue_frame, flip_bit)
+        self.faulty = self.inbound.active or self.inbound_delay.active or self.outbound.active
+        if self.inbound.active:
+            conn.rx_interceptor = self._on_chunk
+        conn.tx_interceptor = self._on_frame
+        conn.on_message.append(self._on_message)
+
+    # -------------------------------------------------------------- inbound
+    def _on_chunk(self, chunk: Chunk) -> None:
+        now = self.veh.t_us
+        frames = _split_frames(chunk.data) if self.veh.config.time.lockstep else None
+        if not frames or (len(frames) == 1 and _first_msg_id(frames[0]) != _MSG_ID_SYSTEM_TIME):
+            self.inbound.push(chunk, now)
+            return
+        for frame in frames:  # a lockstep grant is the clock, not traffic: it passes untouched
+            part = Chunk(frame, chunk.rx_time_s, chunk.datagram, chunk.peer)
+            if _first_msg_id(frame) == _MSG_ID_SYSTEM_TIME:
+                self.conn.dispatch(part)
+            else:
+                self.inbound.push(part, now)
+
+    def _on_message(self, msg: Any, chunk: Chunk) -> None:
+        veh = self.veh
+        if msg.get_srcSystem() == veh.config.link.system_id and msg.get_srcComponent() == veh.config.link.component_id:
+            return  # our own frame echoed back (e.g. a UDP loop)
+        if msg.get_msgId() == _MSG_ID_SYSTEM_TIME and veh.config.time.lockstep:
+            veh._on_grant(self, msg)
+        elif self.inbound_delay.active:
+            self.inbound_delay.push(msg, veh.t_us)
+        else:
+            self._handle_now(msg)
+
+    def _handle_now(self, msg: Any) -> None:
+        veh = self.veh
+        try:
+            veh.personality.handle(self, msg)
+        except Exception:  # a bug in a handler must not take the vehicle down
+            veh._handler_errors += 1
+            log.exception("error handling %s", msg.get_type())
+        self.flush()
+
+    # -------------------------------------------------------------- outbound
+    def send(self, msg: Any) -> None:
+        """Encode and send *msg* (through the outbound faults, batched until :meth:`flush`)."""
+        self.conn.send(msg)
+
+    def _on_frame(self, frame: bytes) -> None:
+        self.outbound.push(frame, self.veh.t_us)
+
+    def _queue_frame(self, frame: bytes) -> None:
+        if self._coalesce:
+            self._pending.append(frame)
+        else:
+            self.conn.transport.send(frame)
+            self.veh._datagrams += 1
+
+    def queue_marker(self, msg: Any) -> None:
+        """The lockstep end-of-frame marker: after everything pending (in the same datagram when
+        frames are coalesced), past the fault injector."""
+        frame = self.conn.codec.encode(msg)
+        if self._coalesce:
+            self._pending.append(frame)
+        else:
+            self.conn.transport.send(frame)
+
+    def flush(self) -> int:
+        """Send the batched frames (as few datagrams as fit); returns how many were sent."""
+        pending = self._pending
+        if not pending:
+            return 0
+        self._pending = []
+        count = 1
+        send = self.conn.transport.send
+        batch: list[bytes] = []
+        size = 0
+        for frame in pending:
+            if batch and size + len(frame) > MAX_DATAGRAM_BYTES:
+                send(b"".join(batch))
+                batch, size = [], 0
+                count += 1
+            batch.append(frame)
+            size += len(frame)
+        send(b"".join(batch))
+        return count
+
+    def release(self, t_us: int) -> None:
+        self.inbound.release(t_us)
+        self.inbound_delay.release(t_us)
+        self.outbound.release(t_us)
+
+
+def _first_msg_id(data: bytes) -> int:
+    """Message id of the first MAVLink frame in *data* (−1 if it does not start with a frame)."""
+    if len(data) >= 10 and data[0] == 0xFD:
+        return data[7] | data[8] << 8 | data[9] << 16
+    if len(data) >= 6 and data[0] == 0xFE:
+        return data[5]
+    return -1
+
+
+def _split_frames(data: bytes) -> list[bytes] | None:
+    """*data* cut into whole MAVLink 1/2 frames by their length fields; None if it is not exactly that."""
+    out, i, n = [], 0, len(data)
+    while i < n:
+        magic = data[i]
+        if magic == 0xFD and i + 3 <= n:
+            size = 12 + data[i + 1] + (13 if data[i + 2] & 0x01 else 0)
+        elif magic == 0xFE and i + 2 <= n:
+            size = 8 + data[i + 1]
+        else:
+            return None
+        if i + size > n:
+            return None
+        out.append(data[i:i + size])
+        i += size
+    return out
+
+
+def _corrupt_chunk(chunk: Chunk, rng: Any) -> Chunk:
+    return Chunk(flip_bit(chunk.data, rng), chunk.rx_time_s, chunk.datagram, chunk.peer)
+
+
+class MockVehicle:
+    """A simulated PX4 / ArduPilot quadrotor on MAVLink; use as ``async with MockVehicle(cfg)``."""
+
+    def __init__(self, config: MockConfig, on_event: Callable[[MockEvent], None] | None = None) -> None:
+        self.config = config
+        self.on_event = on_event
+        self.dt_us = config.physics_dt_us
+        self.clock = ManualClock(0.0)
+        self.events: list[MockEvent] = []
+        #: Mutable tallies the personality keeps (see :attr:`counters` for the full snapshot).
+        self.stats = Counters()
+        self._handler_errors = 0
+        init = config.initial
+        yaw = math.radians(init.yaw_deg)
+        self.physics = Multirotor(config.plant, dt_s=config.physics_dt_s,
+                                  disturbances=DisturbanceSet(config.disturbance))
+        pos = init.position_ned_m
+        self.physics.reset(self.physics.hover_state(pos, yaw) if pos[2] < 0 else
+                           MultirotorState(pos_ned_m=pos, q_ned_frd=(math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))))
+        self._wind: Vec3 | None = config.wind_ned_m_s if any(config.wind_ned_m_s) else None
+        self._t_us = 0
+        self.links: list[Link] = []
+        self.personality: Autopilot = Px4(self) if config.personality == "px4" else ArduPilot(self)
+        # Lockstep state.
+        self._grant_us: int | None = None
+        self._grant_wall = 0.0
+        self._engaged = False
+        self._marker_for: int | None = None
+        self._grant_event: asyncio.Event | None = None
+        self._task: asyncio.Task[None] | None = None
+        self._anchor_wall = 0.0
+        self._anchor_us = 0
+        self._datagrams = 0
+
+    # ------------------------------------------------------------------ public state
+    @property
+    def t_us(self) -> int:
+        """Simulated time since boot, µs."""
+        return self._t_us
+
+    @property
+    def sim_time_s(self) -> float:
+        return self._t_us * 1e-6
+
+    @property
+    def mode(self) -> str:
+        """Current flight mode name (PX4: ``AUTO.LOITER``, ``OFFBOARD`` …; ArduPilot: ``GUIDED`` …)."""
+        return self.personality.mode_name
+
+    @property
+    def armed(self) -> bool:
+        return self.personality.armed
+
+    @property
+    def lockstep_engaged(self) -> bool:
+        return self._engaged
+
+    @property
+    def truth(self) -> TruthState:
+        p = self.physics
+        return TruthState(self.sim_time_s, p.pos_ned_m, p.vel_ned_m_s, p.q_ned_frd, p.omega_frd_rad_s, p.landed,
+                          p.on_ground)
+
+    @property
+    def counters(self) -> MockCounters:
+        reasons: dict[str, int] = {}
+        bad = dropped = 0
+        fin, fout = FaultStats(), FaultStats()
+        for link in self.links:
+            st = link.conn.codec.stats
+            bad += st.frames_bad
+            for k, v in st.bad_reasons.items():
+                reasons[k] = reasons.get(k, 0) + v
+            dropped += link.conn.transport.stats.dropped_in
+            for acc, inj in ((fin, link.inbound), (fin, link.inbound_delay), (fout, link.outbound)):
+                for f in dataclasses.fields(FaultStats):
+                    setattr(acc, f.name, getattr(acc, f.name) + getattr(inj.stats, f.name))
+        c = self.stats
+        return MockCounters(bad, reasons, dict(c.ignored_setpoints), dict(c.commands_by_result), c.commands_not_for_us,
+                            dropped, c.lockstep_stalls, self._handler_errors, fin, fout)
+
+    @property
+    def udp_address(self) -> tuple[str, int] | None:
+        """The bound UDP (host, port), if a UDP link is open."""
+        for link in self.links:
+            if isinstance(link.conn.transport, UdpTransport):
+                return link.conn.transport.local_address[:2]  # type: ignore[no-any-return]
+        return None
+
+    @property
+    def failed(self) -> BaseException | None:
+        """The exception that ended the simulation loop, if any."""
+        t = self._task
+        if t is not None and t.done() and not t.cancelled():
+            return t.exception()
+        return None
+
+    def record(self, kind: str, detail: str) -> None:
+        ev = MockEvent(self.sim_time_s, kind, detail)
+        self.events.append(ev)
+        if self.on_event is not None:
+            self.on_event(ev)
+
+    def events_of(self, kind: str) -> list[MockEvent]:
+        return [e for e in self.events if e.kind == kind]
+
+    def inject(self, data: bytes, link: int = 0) -> None:
+        """Feed raw bytes to a link as if received (tests); they pass the codec like any input."""
+        self.links[link].conn.dispatch(Chunk(data, time.monotonic(), True, None))
+
+    # ------------------------------------------------------------------ lifecycle
+    async def __aenter__(self) -> MockVehicle:
+        await self.start()
+        return self
+
+    async def __aexit__(self, *exc: object) -> None:
+        await self.stop()
+
+    async def start(self) -> None:
+        cfg = self.config.link
+        ids = (cfg.system_id, cfg.component_id)
+        conns: list[MavConnection] = []
+        try:
+            if cfg.udp_listen is not None:
+                host, port = split_host_port(cfg.udp_listen, "link.udp_listen")
+                remotes = [split_host_port(cfg.udp_send, "link.udp_send")] if cfg.udp_send else []
+                conns.append(MavConnection(f"udpin:{_url_host(host)}:{port}", *ids, remotes=remotes))
+            if cfg.tcp is not None:
+                host, port = split_host_port(cfg.tcp, "link.tcp")
+                conns.append(MavConnection(f"tcpin:{_url_host(host)}:{port}", *ids))
+            for conn in conns:
+                await conn.open()
+        except BaseException:
+            for conn in conns:
+                await conn.close()
+            raise
+        self.links = [Link(self, conn, i) for i, conn in enumerate(conns)]
+        self._grant_event = asyncio.Event()
+        self.record("mode", self.mode)
+        self._emit(0)
+        for link in self.links:
+            link.flush()
+        self._task = asyncio.get_running_loop().create_task(self._run(), name="sitl_mock simulation")
+
+    async def stop(self) -> None:
+        task, self._task = self._task, None
+        if task is not None:
+            task.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await task
+        for link in self.links:
+            with contextlib.suppress(Exception):
+                link.flush()
+            await link.conn.close()
+
+    async def run_forever(self) -> None:
+        """Wait until the simulation loop ends (it only ends by cancellation or an error)."""
+        assert self._task is not None, "start() first"
+        await asyncio.shield(self._task)
+
+    # ------------------------------------------------------------------ simulation loop
+    def _tick(self) -> None:
+        pers, phys = self.personality, self.physics
+        thrust, rates = pers.control(self._t_us)
+        try:
+            phys.step(thrust, rates, self._wind)
+        except NonFiniteCommandError:
+            self.stats.ignore("non-finite internal command")
+            phys.step(0.0, (0.0, 0.0, 0.0), self._wind)
+        self._t_us += self.dt_us
+        t = self._t_us
+        pers.update(t)
+        self.clock.advance(t * 1e-6)
+        self._emit(t)
+
+    def _emit(self, t: int) -> None:
+        pers = self.personality
+        for link in self.links:
+            if link.faulty:
+                link.release(t)
+            streams = link.streams
+            if t >= streams.next_due_us:
+                for msg_id in streams.due(t):
+                    msg = pers.build(link, msg_id, t)
+                    if msg is not None:
+                        link.send(msg)
+
+    def _advance(self, limit_us: float, grant_us: int | None = None) -> None:
+        """Up to ``max_batch_steps`` steps, not past *limit_us*, stopping early at a clock sleeper;
+        then the batch's frames go out, packed into as few datagrams as fit — followed by the
+        end-of-frame marker if this batch reached the lockstep grant *grant_us*."""
+        n = self.config.time.max_batch_steps
+        dt = self.dt_us
+        clock = self.clock
+        while n and self._t_us + dt <= limit_us:
+            self._tick()
+            n -= 1
+            deadline = clock.next_deadline
+            if deadline is not None and deadline <= clock.now():
+                break
+        if grant_us is not None and self._t_us + dt > grant_us and self._marker_for != grant_us:
+            self._queue_markers()
+            self._marker_for = grant_us
+        self._datagrams += max((link.flush() for link in self.links), default=0)
+
+    async def _yield(self) -> None:
+        """Let the event loop run once per datagram just sent (at least once): asyncio's UDP
+        transport reads one datagram per loop iteration, so a receiver on this loop (a test's
+        ground station, the bench's controller) keeps up instead of overflowing its socket."""
+        n, self._datagrams = self._datagrams, 0
+        for _ in range(max(1, min(n, 64))):
+            await asyncio.sleep(0)
+
+    def _reanchor(self) -> None:
+        self._anchor_wall = time.monotonic()
+        self._anchor_us = self._t_us
+
+    async def _wait_grant(self, timeout_s: float | None) -> None:
+        ev = self._grant_event
+        assert ev is not None
+        ev.clear()
+        if timeout_s is None:
+            await ev.wait()
+            return
+        with contextlib.suppress(TimeoutError):
+            async with asyncio.timeout(timeout_s):
+                await ev.wait()
+
+    async def _run(self) -> None:
+        tcfg = self.config.time
+        rate_us_per_s = tcfg.speedup * 1e6
+        dt = self.dt_us
+        self._reanchor()
+        while True:
+            if self._engaged:
+                grant = self._grant_us
+                assert grant is not None
+                if self._t_us + dt <= grant:
+                    self._advance(grant, grant)
+                    await self._yield()
+                    continue
+                if self._marker_for != grant:
+                    self._send_markers()
+                    self._marker_for = grant
+                remaining = tcfg.lockstep_timeout_wall_s - (time.monotonic() - self._grant_wall)
+                if remaining > 0:
+                    await self._wait_grant(remaining)
+                    continue
+                self._engaged = False
+                self.stats.lockstep_stalls += 1
+                self.record("lockstep", "no grant: free-running")
+                self._reanchor()
+                continue
+            if tcfg.lockstep and tcfg.hold_until_first_grant and self._grant_us is None:
+                await self._wait_grant(None)
+                continue
+            target = self._anchor_us + (time.monotonic() - self._anchor_wall) * rate_us_per_s
+            if self._t_us + dt <= target:
+                self._advance(target)
+                await self._yield()
+            else:
+                await self._wait_grant((self._t_us + dt - target) / rate_us_per_s)
+
+    # ------------------------------------------------------------------ lockstep
+    def _on_grant(self, link: Link, msg: Any) -> None:
+        t_us = int(msg.time_boot_ms) * 1000
+        self._grant_wall = time.monotonic()
+        if not self._engaged:
+            self._engaged = True
+            self.record("lockstep", "engaged")
+        if self._grant_us is None or t_us > self._grant_us:
+            self._grant_us = t_us
+        if t_us < self._t_us + self.dt_us:
+            # Nothing to advance for this grant: answer at once with where we are.
+            self._send_markers()
+            self._marker_for = self._grant_us
+        assert self._grant_event is not None
+        self._grant_event.set()
+
+    def _queue_markers(self) -> None:
+        epoch = self.config.time.epoch_unix_us
+        for link in self.links:
+            link.queue_marker(tm.system_time(link.mav, self._t_us, epoch))
+
+    def _send_markers(self) -> None:
+        self._queue_markers()
+        for link in self.links:
+            link.flush()
+
+
+def _url_host(host: str) -> str:
+    return f"[{host}]" if ":" in host else host
+

@@ -1,0 +1,97 @@
+"""Lockstep: the mock advances only as far as it is granted, marks each frame's end, is
+deterministic with a scripted controller (link faults included: seeded, on the simulated clock),
+and falls back to free-running when grants stop."""
+
+from __future__ import annotations
+
+import asyncio
+import time
+from collections.abc import Sequence
+from typing import Any
+
+import pytest
+
+from sitl_mock.testing import Gcs, LockstepController, mock_config
+from sitl_mock.vehicle import MockVehicle
+
+# A generous wall-clock timeout: a loaded CI machine must not make the mock disengage mid-run.
+LOCKSTEP = ["time.lockstep=true", "time.hold_until_first_grant=true", "time.lockstep_timeout_wall_s=5"]
+FAULTS = ["faults.inbound={loss_pct: 5, latency_ms: 8, jitter_ms: 4, duplicate_pct: 5, reorder_pct: 5, "
+          "corrupt_pct: 2, blackout_s: []}",
+          "faults.outbound={loss_pct: 5, latency_ms: 6, jitter_ms: 3, duplicate_pct: 5, reorder_pct: 5, "
+          "corrupt_pct: 2, blackout_s: [[0.5, 0.7]]}"]
+
+
+def climb_script(gcs: Gcs):
+    """Arm, then OFFBOARD (each sent three times, as a client retries over a lossy link), then climb
+    with a little roll rate: exercises the physics."""
+    def script(t_ms: int, frame: list[Any]) -> tuple[tuple[float, float, float], float]:
+        if t_ms in (20, 60, 100):
+            gcs.send(gcs.mav.command_long_encode(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0))
+        if t_ms in (140, 180, 220):
+            gcs.send(gcs.mav.command_long_encode(1, 1, 176, 0, 1, 6, 0, 0, 0, 0, 0))
+        return (0.1 if t_ms > 500 else 0.0, 0.0, 0.0), 0.65
+    return script
+
+
+async def run_once(sets: Sequence[str], until_ms: int = 1500) -> tuple[list, MockVehicle]:
+    cfg, p_vehicle, p_client = mock_config("px4", [*LOCKSTEP, *sets])
+    async with Gcs(f"udpin:127.0.0.1:{p_client}", ("127.0.0.1", p_vehicle)) as gcs, MockVehicle(cfg) as veh:
+        ctl = LockstepController(gcs, 4, climb_script(gcs), record=True)
+        await ctl.run(until_ms)
+        await asyncio.sleep(0.05)
+        assert veh.t_us == until_ms * 1000  # never beyond the newest grant
+        assert ctl.frames == until_ms // 4
+    return ctl.recorded, veh
+
+
+@pytest.mark.parametrize("faults", [[], FAULTS], ids=["clean", "with-faults"])
+async def test_two_lockstep_runs_are_identical(faults: list[str]) -> None:
+    a, veh_a = await run_once(faults)
+    b, veh_b = await run_once(faults)
+    assert len(a) > 500
+    assert repr(a) == repr(b)  # (repr: ODOMETRY's NaN covariances never compare equal)
+    assert veh_a.truth == veh_b.truth and veh_a.events == veh_b.events
+    assert veh_a.mode == "OFFBOARD" and veh_a.truth.pos_ned_m[2] < -0.5
+    if faults:
+        fo = veh_a.counters.faults_outbound
+        assert fo.lost > 0 and fo.duplicated > 0 and fo.reordered > 0 and fo.blacked_out > 0
+
+
+async def test_marker_follows_the_telemetry_due_at_t() -> None:
+    cfg, p_vehicle, p_client = mock_config("px4", [*LOCKSTEP, "px4.streams.ATTITUDE=250"])
+    async with Gcs(f"udpin:127.0.0.1:{p_client}", ("127.0.0.1", p_vehicle)) as gcs, MockVehicle(cfg) as veh:
+        frames: list[tuple[int, list[Any]]] = []
+        ctl = LockstepController(gcs, 4, lambda t, f: frames.append((t, f)))
+        await ctl.run(200)
+        assert veh.lockstep_engaged
+    for t, msgs in frames[1:]:  # (frame 1 also holds the t = 0 burst sent before lockstep engaged)
+        # the ATTITUDE stamped T (250 Hz = every 4 ms) arrives before T's marker
+        assert [m.time_boot_ms for m in msgs if m.get_type() == "ATTITUDE"][-1] == t
+        assert not any(m.get_type() == "SYSTEM_TIME" for m in msgs)  # no stream SYSTEM_TIME while engaged
+
+
+async def test_stall_falls_back_to_free_running_and_reengages() -> None:
+    cfg, p_vehicle, p_client = mock_config("px4", ["time.lockstep=true", "time.lockstep_timeout_wall_s=0.2"],
+                                           speedup=1.0)
+    async with Gcs(f"udpin:127.0.0.1:{p_client}", ("127.0.0.1", p_vehicle)) as gcs, MockVehicle(cfg) as veh:
+        # Before any grant it free-runs at the speedup (1×).
+        await asyncio.sleep(0.1)
+        assert veh.t_us > 0 and not veh.lockstep_engaged
+        with gcs.conn.subscribe({"SYSTEM_TIME"}, lambda m: m.get_srcSystem() == 1) as markers:
+            gcs.send(gcs.mav.system_time_encode(0, 0))  # a stale grant: answered with where it is
+            marker = await markers.get(1.0)
+            now_ms = marker.time_boot_ms
+            assert veh.lockstep_engaged and abs(now_ms - veh.t_us // 1000) <= 1
+            gcs.send(gcs.mav.system_time_encode(0, now_ms + 10))
+            marker = await markers.get(1.0)
+            assert marker.time_boot_ms == now_ms + 10
+            assert marker.time_unix_usec == cfg.time.epoch_unix_us + (now_ms + 10) * 1000
+            await asyncio.sleep(0.1)
+            assert veh.t_us == (now_ms + 10) * 1000  # paused at the grant
+        wall = time.monotonic()
+        await asyncio.sleep(0.4)  # no grant for > lockstep_timeout_wall_s (0.2 s)
+        assert veh.counters.lockstep_stalls == 1 and not veh.lockstep_engaged
+        assert veh.t_us > (now_ms + 10) * 1000 + 100_000  # free-running again at 1×
+        assert [e.detail for e in veh.events_of("lockstep")] == ["engaged", "no grant: free-running"]
+        assert time.monotonic() - wall < 2.0

@@ -1,0 +1,88 @@
+"""pymavlink's ``mavutil`` drives the mock the way a ground-station script would (blocking calls,
+so the script runs in a worker thread while the mock runs on the event loop at 8× real time)."""
+
+from __future__ import annotations
+
+import asyncio
+import time
+from typing import Any
+
+from pymavlink import mavutil
+
+from sitl_mock.testing import mock_config
+from sitl_mock.vehicle import MockVehicle
+
+HOLD = 4 << 16 | 3 << 24
+OFFBOARD = 6 << 16
+SAFETY_ARMED = 128
+
+
+def ground_station_script(port: int) -> dict[str, Any]:
+    """Connect, arm, fly attitude-rate offboard, Hold, land, wait for the disarm; return what was seen."""
+    m = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255, source_component=190)
+    seen: dict[str, Any] = {"acks": {}, "min_z": 0.0, "attitude": 0}
+    try:
+        hb = m.wait_heartbeat(timeout=5)
+        assert hb is not None, "no heartbeat"
+        seen["autopilot"], seen["sysid"] = hb.autopilot, m.target_system
+
+        def pump(seconds: float, thrust: float | None) -> None:
+            """Send setpoints at 20 Hz (if *thrust*) and read telemetry for *seconds*."""
+            end = time.monotonic() + seconds
+            next_sp = 0.0
+            while time.monotonic() < end:
+                if thrust is not None and time.monotonic() >= next_sp:
+                    m.mav.set_attitude_target_send(0, m.target_system, m.target_component, 128, [1, 0, 0, 0],
+                                                   0.0, 0.0, 0.0, thrust)
+                    next_sp = time.monotonic() + 0.05
+                msg = m.recv_match(blocking=True, timeout=0.01)
+                if msg is None:
+                    continue
+                kind = msg.get_type()
+                if kind == "LOCAL_POSITION_NED":
+                    seen["min_z"] = min(seen["min_z"], msg.z)
+                elif kind == "ATTITUDE":
+                    seen["attitude"] += 1
+                elif kind == "HEARTBEAT" and msg.get_srcComponent() == 1:
+                    seen["hb"] = (msg.custom_mode, msg.base_mode)
+                elif kind == "COMMAND_ACK":
+                    seen["acks"][msg.command] = msg.result
+
+        def command(cmd: int, *params: float, thrust: float | None = None) -> int:
+            p = [*params, *[0.0] * (7 - len(params))]
+            seen["acks"].pop(cmd, None)
+            m.mav.command_long_send(m.target_system, m.target_component, cmd, 0, *p)
+            end = time.monotonic() + 3.0
+            while cmd not in seen["acks"] and time.monotonic() < end:
+                pump(0.05, thrust)
+            return int(seen["acks"].get(cmd, -1))
+
+        pump(0.3, 0.6)
+        seen["arm"] = command(mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1, thrust=0.6)
+        seen["offboard"] = command(mavutil.mavlink.MAV_CMD_DO_SET_MODE, 1, 6, thrust=0.6)
+        pump(0.3, 0.6)
+        seen["offboard_hb"] = seen.get("hb")
+        seen["hold"] = command(mavutil.mavlink.MAV_CMD_DO_SET_MODE, 1, 4, 3)
+        pump(0.5, None)
+        seen["hold_hb"] = seen.get("hb")
+        seen["land"] = command(mavutil.mavlink.MAV_CMD_NAV_LAND)
+        end = time.monotonic() + 20.0
+        while time.monotonic() < end and (seen.get("hb", (0, SAFETY_ARMED))[1] & SAFETY_ARMED):
+            pump(0.2, None)
+        seen["final_hb"] = seen.get("hb")
+    finally:
+        m.close()
+    return seen
+
+
+async def test_mavutil_ground_station_script() -> None:
+    cfg, _, p_client = mock_config(speedup=8.0)
+    async with MockVehicle(cfg) as veh:
+        seen = await asyncio.to_thread(ground_station_script, p_client)
+        assert not veh.armed and veh.truth.landed
+    assert (seen["autopilot"], seen["sysid"]) == (mavutil.mavlink.MAV_AUTOPILOT_PX4, 1)
+    assert (seen["arm"], seen["offboard"], seen["hold"], seen["land"]) == (0, 0, 0, 0)
+    assert seen["offboard_hb"] == (OFFBOARD, 0x81)
+    assert seen["hold_hb"] == (HOLD, 0x9D)
+    assert seen["min_z"] < -2.0 and seen["attitude"] > 100
+    assert not seen["final_hb"][1] & SAFETY_ARMED
