@@ -9,8 +9,10 @@ deterministic and runs many times faster than real time.
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import json
 import time
+from collections.abc import Awaitable, Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -54,7 +56,9 @@ def _sections(scenario: str | Path | None, sets: list[str]) -> tuple[Layers, str
 
 
 async def run_demo(personality: str = "px4", scenario: str | Path | None = None, sets: list[str] | None = None,
-                   lockstep: bool = True) -> DemoRun:
+                   lockstep: bool = True,
+                   during: Callable[[OffboardDaemon, MockVehicle, int], Awaitable[None]] | None = None) -> DemoRun:
+    """Fly the demo. *during* (tests) runs beside the flight with the daemon, the mock and its UDP port."""
     layers, source = _sections(scenario, list(sets or []))
     p_vehicle, p_client = free_port(), free_port()
     link = {"udp_listen": f"127.0.0.1:{p_vehicle}", "udp_send": f"127.0.0.1:{p_client}", "tcp": None}
@@ -69,7 +73,14 @@ async def run_demo(personality: str = "px4", scenario: str | Path | None = None,
     task = asyncio.get_running_loop().create_task(daemon.run(), name="daemon")
     await daemon.link_open.wait()  # the vehicle's first frames must find our socket open
     async with MockVehicle(mock_cfg) as mock:
-        result = await task
+        side = asyncio.get_running_loop().create_task(during(daemon, mock, p_vehicle)) if during else None
+        try:
+            result = await task
+        finally:
+            if side is not None:
+                side.cancel()
+                with contextlib.suppress(asyncio.CancelledError):
+                    await side
     wall = time.monotonic() - wall0
     series = {k: np.asarray(v, dtype=float) for k, v in result.record.rows.items()}
     hover = next((s for s in mission.segments if isinstance(s, Hover)), None)

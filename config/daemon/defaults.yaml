@@ -15,6 +15,7 @@ daemon:
   mode_confirm_timeout_s: 5.0    # a requested mode must show in the HEARTBEAT within this time
   landing_timeout_s: 120.0
   lockstep_wait_wall_s: 2.0
+  predict_latency: true          # step the law with the state predicted to the tick time (see README)
   takeoff_altitude_m: 1.5        # climb vertically this much (holding x, y, yaw) before the mission      # lockstep: longest wall-clock wait for the vehicle's next frame
   geofence:                      # box in the local ENU frame (x east, y north, z up), m
     min_enu_m: [-100.0, -100.0, -2.0]

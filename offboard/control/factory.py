@@ -15,7 +15,8 @@ class Controller(Protocol):
 
     output: OutputMode
 
-    def step(self, t_s: float, state: VehicleState, ref: Reference) -> ControlOutput: ...
+    def step(self, t_s: float, state: VehicleState, ref: Reference,
+             state_time_s: float | None = None) -> ControlOutput: ...
 
     def reset(self) -> None: ...
 

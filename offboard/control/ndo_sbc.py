@@ -31,7 +31,7 @@ from typing import Literal
 
 from offboard.control.config import CHANNELS, ControllerConfig
 from offboard.control.filters import CriticallyDampedFilter
-from offboard.control.ndo import DisturbanceObserver
+from offboard.control.ndo import DisturbanceObserver, InputHistory
 from offboard.control.sliding import SlidingChannel
 from offboard.control.thrust_model import ThrustModel
 from offboard.control.thrust_vector import (
@@ -91,6 +91,8 @@ class NdoSbcController:
         w_cf = cfg.command_filter.omega_n_rad_s
         self._cmd_filter = (CriticallyDampedFilter(w_cf), CriticallyDampedFilter(w_cf))
         self._t_prev: float | None = None
+        self._ts_prev: float | None = None
+        self._inputs = InputHistory()
 
     def reset(self) -> None:
         """Forget all internal state (observers, δ̂, filters); the next step starts afresh."""
@@ -98,18 +100,34 @@ class NdoSbcController:
             ch.reset()
         for obs in self.observers:
             obs.reset()
+        self._inputs.clear()
         self._t_prev = None
+        self._ts_prev = None
 
-    def step(self, t_s: float, state: VehicleState, ref: Reference) -> ControlOutput:
-        """Compute the command for *state* at time *t_s* (s, any epoch, non-decreasing)."""
+    def step(self, t_s: float, state: VehicleState, ref: Reference,
+             state_time_s: float | None = None) -> ControlOutput:
+        """Compute the command for *state* at time *t_s* (s, any epoch, non-decreasing).
+
+        *state_time_s*: when the state's velocity was measured, if earlier than *t_s* (telemetry
+        latency). The observers then pair each velocity change with the inputs that were in force
+        over it (:class:`~offboard.control.ndo.InputHistory`); the command still takes effect at *t_s*.
+        """
         require_finite(state, ref)
         if not math.isfinite(t_s):
             raise ValueError(f"t_s is not finite: {t_s!r}")
+        ts = t_s if state_time_s is None else state_time_s
+        if not math.isfinite(ts) or ts > t_s + 1e-9:
+            raise ValueError(f"state_time_s {ts!r} must be finite and not after t_s {t_s!r}")
         first = self._t_prev is None
         dt = 0.0 if first else t_s - self._t_prev  # type: ignore[operator]
         if dt < 0.0:
             raise ValueError(f"time went backwards by {-dt:.6f} s; reset() the controller first")
+        dt_obs = 0.0 if first else ts - self._ts_prev  # type: ignore[operator]
+        if dt_obs < 0.0:
+            raise ValueError(f"state time went backwards by {-dt_obs:.6f} s; reset() the controller first")
+        w_step = None if first or dt_obs <= 0.0 else self._inputs.mean(self._ts_prev, ts)  # type: ignore[arg-type]
         self._t_prev = t_s
+        self._ts_prev = ts
         m, grav = self._m, self._g
         model = self.cfg.model
         px, py, pz = state.pos_enu_m
@@ -122,11 +140,13 @@ class NdoSbcController:
         # 1. Observers and adaptive bounds advance over the elapsed step.
         if self._use_ndo:
             ob = self.observers
-            dh = [ob[0].update(vx, dt), ob[1].update(vy, dt), ob[2].update(vz, dt), 0.0, 0.0, 0.0]
+            w = w_step or (None,) * 6
+            dh = [ob[0].update(vx, dt_obs, w[0]), ob[1].update(vy, dt_obs, w[1]), ob[2].update(vz, dt_obs, w[2]),
+                  0.0, 0.0, 0.0]
             if torque_mode:
-                dh[3] = ob[3].update(dphi, dt)
-                dh[4] = ob[4].update(dtheta, dt)
-                dh[5] = ob[5].update(dpsi, dt)
+                dh[3] = ob[3].update(dphi, dt_obs, w[3])
+                dh[4] = ob[4].update(dtheta, dt_obs, w[4])
+                dh[5] = ob[5].update(dpsi, dt_obs, w[5])
         else:
             dh = [0.0] * 6
         for ch in self.channels:
@@ -193,11 +213,9 @@ class NdoSbcController:
                 att_sat = s2 or s3 or s4
             u_att: tuple[float, float, float] | None = (u2, u3, u4)
             body = euler_rates_to_body_rates(phi, theta, al_r, al_p, al_w)
-            if self._use_ndo:
-                self.observers[3].applied(f_r + model.b1 * u2)
-                self.observers[4].applied(f_p + model.b2 * u3)
-                self.observers[5].applied(f_w + model.b3 * u4)
+            w_att = (f_r + model.b1 * u2, f_p + model.b2 * u3, f_w + model.b3 * u4)
         else:
+            w_att = (0.0, 0.0, 0.0)
             e1r, e2r, sr, al_r = ch_r.stage1(phi, dphi, rr, rdr)
             e1p, e2p, sp, al_p = ch_p.stage1(theta, dtheta, rp, rdp)
             e1w, e2w, sw, al_w = ch_w.stage1(psi, dpsi, rw, rdw)
@@ -213,9 +231,7 @@ class NdoSbcController:
         # 6. Feed the observers what was applied; freeze adaptation where an input saturated.
         ux_real, uy_real = virtual_inputs(phi, theta, psi)
         if self._use_ndo:
-            self.observers[0].applied(u1 / m * ux_real)
-            self.observers[1].applied(u1 / m * uy_real)
-            self.observers[2].applied(-grav + tilt_cos / m * u1)
+            self._inputs.add(t_s, (u1 / m * ux_real, u1 / m * uy_real, -grav + tilt_cos / m * u1, *w_att))
         if thrust_sat:
             ch_z.hold_adaptation()
         if thrust_sat or tilt_sat:

@@ -49,7 +49,9 @@ class CascadedPid:
         self._rate_int = [0.0, 0.0, 0.0]
         self._rate_prev = (0.0, 0.0, 0.0)
 
-    def step(self, t_s: float, state: VehicleState, ref: Reference) -> ControlOutput:
+    def step(self, t_s: float, state: VehicleState, ref: Reference,
+             state_time_s: float | None = None) -> ControlOutput:
+        """As :meth:`NdoSbcController.step`; *state_time_s* is accepted and unused (no observer)."""
         require_finite(state, ref)
         first = self._t_prev is None
         dt = 0.0 if first else t_s - self._t_prev  # type: ignore[operator]

@@ -32,7 +32,7 @@ from typing import Any
 
 from offboard.clock import ManualClock, WallClock
 from offboard.control import make_controller
-from offboard.control.types import NonFiniteInputError, Reference
+from offboard.control.types import NonFiniteInputError, Reference, VehicleState
 from offboard.daemon.autopilot import MODES, AutopilotKind, kind_from_heartbeat, set_mode_params
 from offboard.daemon.config import DaemonSettings
 from offboard.daemon.link import CommandTimeout, VehicleLink
@@ -51,6 +51,14 @@ MSG_SYS_STATUS = 1
 GUID_OPTIONS_THRUST = 8
 MAV_PARAM_TYPE_INT32 = 6
 ACCEPTED = 0
+
+
+def predict(st: VehicleState, dt_s: float) -> VehicleState:
+    """The state *dt_s* later at constant velocity and Euler rates (telemetry-latency compensation)."""
+    p, v, e, r = st.pos_enu_m, st.vel_enu_m_s, st.euler_rad, st.euler_rate_rad_s
+    return VehicleState(pos_enu_m=(p[0] + v[0] * dt_s, p[1] + v[1] * dt_s, p[2] + v[2] * dt_s), vel_enu_m_s=v,
+                        euler_rad=(e[0] + r[0] * dt_s, e[1] + r[1] * dt_s, e[2] + r[2] * dt_s),
+                        euler_rate_rad_s=r, rotor_gyro_rad_s=st.rotor_gyro_rad_s)
 
 
 class DaemonError(RuntimeError):
@@ -140,13 +148,15 @@ class OffboardDaemon:
         self._last_tick_wall: float | None = None
         self._vclock = ManualClock()
         self._takeoff_ref: Reference | None = None
+        self._t_tick = -math.inf
         #: Set once the link's socket is open (an in-process lockstep vehicle may start after it).
         self.link_open = asyncio.Event()
         self._takeoff_done = False
 
     # -- small helpers ------------------------------------------------------------------------
     def event(self, text: str) -> None:
-        t = self.assembler.vehicle_time_s
+        """Log *text* at the daemon's current vehicle time (the newest tick or telemetry time)."""
+        t = max(self.assembler.vehicle_time_s, self._t_tick)
         self.events.append((t if math.isfinite(t) else 0.0, text))
 
     @property
@@ -281,9 +291,13 @@ class OffboardDaemon:
         if not self.cfg.geofence.contains(st.pos_enu_m):
             self._law_stop = f"geofence breached at {tuple(round(v, 2) for v in st.pos_enu_m)}"
             return self._setpoint
+        t_state = self.assembler.state_time_s
+        t_law = max(t_s, t_state)
+        if self.cfg.predict_latency and t_law > t_state:
+            st = predict(st, t_law - t_state)
         ref = self._takeoff_reference(t_s, st) or self.runner.reference(t_s, st.pos_enu_m)
         try:
-            out = self.controller.step(self.assembler.state_time_s, st, ref)
+            out = self.controller.step(t_law, st, ref, state_time_s=t_state)
             sp = rate_setpoint(out, self.max_rates)
         except (NonFiniteInputError, UnsafeSetpoint, ValueError) as exc:
             self._law_stop = f"controller: {exc}"
@@ -399,16 +413,21 @@ class OffboardDaemon:
             await asyncio.sleep(0)
 
     def _tick(self, t_s: float) -> None:
+        self._t_tick = t_s
         a = self.assembler
         if self.phase == "flying":
-            if self.kind and a.mode != MODES[self.kind].offboard:
+            if a.reboots:
+                self._law_stop = "vehicle rebooted (timestamps went back)"
+            elif not a.armed:
+                self._external = True
+                self._law_stop = "the vehicle disarmed (failsafe or another client)"
+                self._streaming = False
+            elif a.mode != MODES[self.kind].offboard:
                 self._external = True
                 self._law_stop = f"mode changed to {a.mode} by someone else"
                 self._streaming = False
             elif self.stop_request.is_set():
                 self._law_stop = "stop requested (signal)"
-            elif a.reboots:
-                self._law_stop = "vehicle rebooted (timestamps went back)"
             else:
                 self._setpoint = self._law_step(t_s)
         elif self.phase in ("handover", "landing") and self._streaming and self._offboard_t0 is not None:

@@ -1,0 +1,119 @@
+"""The daemon against the mock vehicle over loopback UDP, in lockstep (no real-time sleeps).
+
+Reference numbers are the acceptance bounds of the daemon issue: settle within 15 s of reaching
+offboard, RMS hover error over the last 10 s ≤ 3 cm, limits never commanded past, lands and disarms.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import math
+
+import pytest
+
+from offboard.cli import main
+from offboard.daemon.daemon import OffboardDaemon
+from offboard.demo import run_demo
+from offboard.mavlink.connection import MavConnection
+from sitl_mock.vehicle import MockVehicle
+
+TILT_LIMIT = 0.5236
+
+
+def _assert_good_flight(m: dict, rms_m: float = 0.03) -> None:
+    assert m["ok"], m["reason"]
+    assert m["settle_time_s"] is not None and m["settle_time_s"] <= 15.0
+    assert m["rms_position_error_m"] <= rms_m
+    assert abs(m["final_yaw_error_rad"]) <= 0.01
+    assert m["max_commanded_tilt_rad"] <= TILT_LIMIT + 1e-9
+    assert 0.0 <= m["thrust_norm_min"] and m["thrust_norm_max"] <= 1.0
+    assert m["landed"] and m["disarmed"]
+    assert m["loop_rate_hz"] == pytest.approx(100.0, rel=0.01)
+
+
+async def test_px4_full_flight() -> None:
+    run = await run_demo("px4")
+    m = run.metrics
+    _assert_good_flight(m)
+    assert m["mode_changes"] == ["AUTO.LOITER", "OFFBOARD", "AUTO.LAND"]
+    # The response may overshoot the 30° command by a little, never by much.
+    assert m["max_tilt_rad"] <= TILT_LIMIT + math.radians(3)
+
+
+async def test_ardupilot_full_flight() -> None:
+    run = await run_demo("ardupilot")
+    m = run.metrics
+    _assert_good_flight(m)
+    assert m["mode_changes"][-2:] == ["GUIDED", "LAND"]
+    assert any("GUID_OPTIONS = 8" in e for e in m["events"])
+
+
+async def test_hover_converges_with_20_percent_loss_both_ways() -> None:
+    run = await run_demo("px4", sets=["mock.faults.inbound.loss_pct=20", "mock.faults.outbound.loss_pct=20"])
+    _assert_good_flight(run.metrics)
+    faults = run.mock.counters.faults_inbound
+    assert faults.lost > 0.1 * (faults.lost + faults.passed)  # the loss really happened
+
+
+async def test_telemetry_blackout_hands_over_within_the_staleness_limit() -> None:
+    run = await run_demo("px4", sets=["mock.faults.outbound.blackout_s=[[20.0, 24.0]]"])
+    res = run.result
+    stops = [(t, e) for t, e in res.events if e.startswith("law stopped")]
+    assert stops and "telemetry stale" in stops[0][1]
+    # Vehicle time of the stop: the last sample before 20 s plus the 0.3 s limit, within a tick.
+    assert 20.0 + 0.3 - 0.02 <= stops[0][0] <= 20.0 + 0.3 + 0.05
+    assert res.modes[-1] == "AUTO.LOITER"
+    assert any("hand-over to AUTO.LOITER confirmed" in e for _, e in res.events)
+    assert not res.ok
+
+
+async def test_mode_change_by_another_client_stops_commanding() -> None:
+    async def gcs_takes_over(daemon: OffboardDaemon, mock: MockVehicle, port: int) -> None:
+        await mock.clock.sleep_until(15.0)  # simulated time: the flight is in its hover by then
+        assert daemon.phase == "flying"
+        async with MavConnection(f"udpout:127.0.0.1:{port}", 245, 190) as gcs:
+            gcs.send(gcs.mav.command_long_encode(1, 1, 176, 0, 1, 4, 3, 0, 0, 0, 0))  # AUTO.LOITER
+            await asyncio.sleep(0.5)
+
+    run = await run_demo("px4", during=gcs_takes_over)
+    res = run.result
+    assert "by someone else" in res.reason and not res.ok
+    assert res.modes[-1] == "AUTO.LOITER" and run.mock.mode == "AUTO.LOITER"
+    # After the take-over the daemon sent nothing more that the vehicle flew.
+    assert not any("hand-over" in e for _, e in res.events)
+
+
+async def test_stop_request_mid_flight_hands_over_to_hold() -> None:
+    async def interrupt(daemon: OffboardDaemon, mock: MockVehicle, port: int) -> None:
+        await mock.clock.sleep_until(12.0)  # simulated time: the flight is in its hover by then
+        assert daemon.phase == "flying"
+        daemon.stop_request.set()
+
+    run = await run_demo("px4", during=interrupt)
+    res = run.result
+    assert res.reason.startswith("stop requested")
+    assert any("hand-over to AUTO.LOITER confirmed" in e for _, e in res.events)
+    assert run.mock.mode == "AUTO.LOITER" and run.mock.armed  # holding in the air, as asked
+
+
+async def test_vehicle_restart_mid_flight_is_noticed_and_failed_safe() -> None:
+    async def restart(daemon: OffboardDaemon, mock: MockVehicle, port: int) -> None:
+        await mock.clock.sleep_until(12.0)  # simulated time: the flight is in its hover by then
+        assert daemon.phase == "flying"
+        cfg = mock.config
+        await mock.stop()
+        await asyncio.sleep(0.2)  # the old socket closes on the next loop iterations
+        async with MockVehicle(cfg) as again:
+            while daemon.phase != "done":  # noqa: ASYNC110 - the daemon exposes no event for this
+                await asyncio.sleep(0.01)
+            assert again.sim_time_s < 12.0
+
+    run = await run_demo("px4", during=restart)
+    res = run.result
+    assert not res.ok
+    assert "rebooted" in res.reason or "stopped answering" in res.reason or "stale" in res.reason
+
+
+def test_garbage_connect_url_is_a_clear_error(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["run", "--connect", "127.0.0.1:14540"]) == 2
+    assert "ambiguous" in capsys.readouterr().err
