@@ -19,12 +19,13 @@ from typing import Any
 
 import numpy as np
 
-from offboard.conf import ConfigError, Layers, read_yaml
+from offboard.conf import ConfigError, Layers, read_yaml, to_plain
 from offboard.daemon.config import DaemonSettings, load_daemon_settings
 from offboard.daemon.daemon import DaemonResult, OffboardDaemon
 from offboard.daemon.mission import Hover, load_mission
 from offboard.metrics import flight_metrics
 from offboard.plots import plots_available, write_figures
+from offboard.recording.writer import Recorder
 from offboard.scenario import CONFIG_DIR
 from sitl_mock.config import MockConfig, load_mock_config
 from sitl_mock.disturbances import DisturbanceSet
@@ -57,7 +58,8 @@ def _sections(scenario: str | Path | None, sets: list[str]) -> tuple[Layers, str
 
 async def run_demo(personality: str = "px4", scenario: str | Path | None = None, sets: list[str] | None = None,
                    lockstep: bool = True,
-                   during: Callable[[OffboardDaemon, MockVehicle, int], Awaitable[None]] | None = None) -> DemoRun:
+                   during: Callable[[OffboardDaemon, MockVehicle, int], Awaitable[None]] | None = None,
+                   record: Path | None = None) -> DemoRun:
     """Fly the demo. *during* (tests) runs beside the flight with the daemon, the mock and its UDP port."""
     layers, source = _sections(scenario, list(sets or []))
     p_vehicle, p_client = free_port(), free_port()
@@ -68,19 +70,26 @@ async def run_demo(personality: str = "px4", scenario: str | Path | None = None,
     settings = load_daemon_settings(overrides=[(layers.get("offboard", {}) or {}, source)])
     mission = load_mission(str(layers.get("mission", "paper-hover")))
     wall0 = time.monotonic()
-    daemon = OffboardDaemon(settings, mission, f"udpin:127.0.0.1:{p_client}", lockstep=lockstep,
-                            remotes=(("127.0.0.1", p_vehicle),))
-    task = asyncio.get_running_loop().create_task(daemon.run(), name="daemon")
-    await daemon.link_open.wait()  # the vehicle's first frames must find our socket open
-    async with MockVehicle(mock_cfg) as mock:
-        side = asyncio.get_running_loop().create_task(during(daemon, mock, p_vehicle)) if during else None
-        try:
-            result = await task
-        finally:
-            if side is not None:
-                side.cancel()
-                with contextlib.suppress(asyncio.CancelledError):
-                    await side
+    with contextlib.ExitStack() as stack:
+        recorder = None
+        if record is not None:
+            record.parent.mkdir(parents=True, exist_ok=True)
+            recorder = stack.enter_context(Recorder(record, config=to_plain(settings), metadata={
+                "command": "offboard demo", "personality": personality, "mission": mission.name,
+                "mock_config": json.dumps(to_plain(mock_cfg), default=str)}))
+        daemon = OffboardDaemon(settings, mission, f"udpin:127.0.0.1:{p_client}", lockstep=lockstep,
+                                remotes=(("127.0.0.1", p_vehicle),), recorder=recorder)
+        task = asyncio.get_running_loop().create_task(daemon.run(), name="daemon")
+        await daemon.link_open.wait()  # the vehicle's first frames must find our socket open
+        async with MockVehicle(mock_cfg) as mock:
+            side = asyncio.get_running_loop().create_task(during(daemon, mock, p_vehicle)) if during else None
+            try:
+                result = await task
+            finally:
+                if side is not None:
+                    side.cancel()
+                    with contextlib.suppress(asyncio.CancelledError):
+                        await side
     wall = time.monotonic() - wall0
     series = {k: np.asarray(v, dtype=float) for k, v in result.record.rows.items()}
     hover = next((s for s in mission.segments if isinstance(s, Hover)), None)
@@ -138,7 +147,7 @@ def format_demo(m: dict[str, Any]) -> str:
 
 
 def main_demo(personality: str, scenario: str | None, sets: list[str], out: Path, figures: bool = True) -> int:
-    run = asyncio.run(run_demo(personality, scenario, sets))
+    run = asyncio.run(run_demo(personality, scenario, sets, record=out / "flight.mcap"))
     write_demo_outputs(run, out, figures)
     print(format_demo(run.metrics))
     print(f"\nwrote {out}/")

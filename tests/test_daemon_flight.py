@@ -117,3 +117,32 @@ async def test_vehicle_restart_mid_flight_is_noticed_and_failed_safe() -> None:
 def test_garbage_connect_url_is_a_clear_error(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["run", "--connect", "127.0.0.1:14540"]) == 2
     assert "ambiguous" in capsys.readouterr().err
+
+
+async def test_demo_recording_replays_bit_for_bit(tmp_path) -> None:
+    from offboard.replay.mcap_replay import replay_recording
+
+    path = tmp_path / "flight.mcap"
+    run = await run_demo("px4", sets=["mock.faults.outbound.loss_pct=5"], record=path)
+    assert run.metrics["ok"]
+    same = replay_recording(path)
+    assert same["compared_setpoints"] > 2000 and same["state_mismatches"] == 0
+    assert same["max_abs_setpoint_diff"] == 0.0
+    changed = replay_recording(path, sets=["controller.gains.x.c=2.0"])
+    assert changed["max_abs_setpoint_diff"] > 1e-3
+
+
+def test_demo_command_writes_metrics_recording_and_figures(tmp_path, capsys) -> None:
+    import json
+
+    out = tmp_path / "demo"
+    assert main(["demo", "--out", str(out)]) == 0
+    m = json.loads((out / "metrics.json").read_text())
+    for key in ("settle_time_s", "rms_position_error_m", "final_yaw_error_rad", "loop_rate_hz", "latency_p99_ms",
+                "mode_changes", "landed", "disarmed", "u1_mean_last_period_n", "max_tilt_rad",
+                "ndo_max_abs_error_after_5s", "delta_hat_final"):
+        assert key in m, key
+    assert m["landed"] and m["disarmed"] and m["rms_position_error_m"] <= 0.03
+    assert (out / "flight.mcap").stat().st_size > 100_000
+    assert (out / "fig1_position.png").exists()
+    assert "RMS hover error" in capsys.readouterr().out

@@ -32,14 +32,16 @@ from typing import Any
 
 from offboard.clock import ManualClock, WallClock
 from offboard.control import make_controller
-from offboard.control.types import NonFiniteInputError, Reference, VehicleState
+from offboard.control.types import NonFiniteInputError, Reference
 from offboard.daemon.autopilot import MODES, AutopilotKind, kind_from_heartbeat, set_mode_params
 from offboard.daemon.config import DaemonSettings
+from offboard.daemon.lawstep import law_inputs
 from offboard.daemon.link import CommandTimeout, VehicleLink
 from offboard.daemon.mission import Mission, MissionRunner
 from offboard.daemon.setpoint import IDLE, RateSetpoint, UnsafeSetpoint, encode, rate_setpoint
 from offboard.daemon.state import StateAssembler
 from offboard.mavlink.connection import MavConnection
+from offboard.recording.writer import Recorder
 
 MAV_CMD_COMPONENT_ARM_DISARM = 400
 MAV_CMD_DO_SET_MODE = 176
@@ -51,14 +53,6 @@ MSG_SYS_STATUS = 1
 GUID_OPTIONS_THRUST = 8
 MAV_PARAM_TYPE_INT32 = 6
 ACCEPTED = 0
-
-
-def predict(st: VehicleState, dt_s: float) -> VehicleState:
-    """The state *dt_s* later at constant velocity and Euler rates (telemetry-latency compensation)."""
-    p, v, e, r = st.pos_enu_m, st.vel_enu_m_s, st.euler_rad, st.euler_rate_rad_s
-    return VehicleState(pos_enu_m=(p[0] + v[0] * dt_s, p[1] + v[1] * dt_s, p[2] + v[2] * dt_s), vel_enu_m_s=v,
-                        euler_rad=(e[0] + r[0] * dt_s, e[1] + r[1] * dt_s, e[2] + r[2] * dt_s),
-                        euler_rate_rad_s=r, rotor_gyro_rad_s=st.rotor_gyro_rad_s)
 
 
 class DaemonError(RuntimeError):
@@ -117,13 +111,16 @@ class DaemonResult:
 
 class OffboardDaemon:
     def __init__(self, settings: DaemonSettings, mission: Mission, url: str, *, lockstep: bool = False,
-                 stop: asyncio.Event | None = None, remotes: tuple[tuple[str, int], ...] = ()) -> None:
+                 stop: asyncio.Event | None = None, remotes: tuple[tuple[str, int], ...] = (),
+                 recorder: Recorder | None = None) -> None:
         self.settings = settings
         self.cfg = settings.daemon
         self.mission = mission
         self.url = url
         self.lockstep = lockstep
         self.remotes = remotes
+        #: Records every inbound chunk, tick, law step, setpoint and event (offboard.recording).
+        self.recorder = recorder
         self.stop_request = stop or asyncio.Event()
         self.period_s = 1.0 / self.cfg.rate_hz
         self.controller = make_controller(settings.controller, output="rates")
@@ -154,10 +151,17 @@ class OffboardDaemon:
         self._takeoff_done = False
 
     # -- small helpers ------------------------------------------------------------------------
-    def event(self, text: str) -> None:
+    def _now_vehicle(self) -> float:
+        t = max(self.assembler.vehicle_time_s, self._t_tick)
+        return t if math.isfinite(t) else 0.0
+
+    def event(self, text: str, kind: str = "daemon") -> None:
         """Log *text* at the daemon's current vehicle time (the newest tick or telemetry time)."""
         t = max(self.assembler.vehicle_time_s, self._t_tick)
-        self.events.append((t if math.isfinite(t) else 0.0, text))
+        t = t if math.isfinite(t) else 0.0
+        self.events.append((t, text))
+        if self.recorder is not None:
+            self.recorder.event(t, kind, text)
 
     @property
     def vehicle_time_s(self) -> float:
@@ -279,10 +283,11 @@ class OffboardDaemon:
     # -- the loop -----------------------------------------------------------------------------
     def _law_step(self, t_s: float) -> RateSetpoint:
         """One step of the law in the ``flying`` phase; sets ``_law_stop`` on any safety event."""
-        st = self.assembler.state()
-        if st is None:
+        inputs = law_inputs(self.assembler, t_s, self.cfg.predict_latency)
+        if inputs is None:
             self._law_stop = "no state"
             return self._setpoint
+        st = inputs.state
         ages = self.assembler.ages_s(time.monotonic())
         age = (t_s - self.assembler.state_time_s) if self.lockstep else max(ages["attitude"], ages["position"])
         if age > self.cfg.stale_after_s:
@@ -291,17 +296,16 @@ class OffboardDaemon:
         if not self.cfg.geofence.contains(st.pos_enu_m):
             self._law_stop = f"geofence breached at {tuple(round(v, 2) for v in st.pos_enu_m)}"
             return self._setpoint
-        t_state = self.assembler.state_time_s
-        t_law = max(t_s, t_state)
-        if self.cfg.predict_latency and t_law > t_state:
-            st = predict(st, t_law - t_state)
         ref = self._takeoff_reference(t_s, st) or self.runner.reference(t_s, st.pos_enu_m)
         try:
-            out = self.controller.step(t_law, st, ref, state_time_s=t_state)
+            out = self.controller.step(inputs.t_law_s, st, ref, state_time_s=inputs.state_time_s)
             sp = rate_setpoint(out, self.max_rates)
         except (NonFiniteInputError, UnsafeSetpoint, ValueError) as exc:
             self._law_stop = f"controller: {exc}"
             return self._setpoint
+        if self.recorder is not None:
+            self.recorder.state(inputs.t_law_s, st)
+            self.recorder.control(inputs.t_law_s, out, ref)
         self._record(t_s, st, ref, out)
         if self.runner.done:
             self._law_stop = "mission complete"
@@ -349,8 +353,12 @@ class OffboardDaemon:
     def _send_setpoint(self, t_s: float) -> None:
         if not self._streaming:
             return
-        msg = encode(self.link.conn.mav, self._setpoint, self.link.target_system or 0, 1, round(t_s * 1e3))
-        self.link.conn.send(msg)
+        boot_ms = round(t_s * 1e3)
+        msg = encode(self.link.conn.mav, self._setpoint, self.link.target_system or 0, 1, boot_ms)
+        frame = self.link.conn.send(msg)
+        if self.recorder is not None:
+            self.recorder.setpoint(t_s, self._setpoint.thrust_norm, self._setpoint.body_rates_frd_rad_s, boot_ms)
+            self.recorder.outbound_frame(t_s, frame)
         rx = max(self.assembler.attitude.rx_time_s, self.assembler.position.rx_time_s)
         if math.isfinite(rx) and self.phase == "flying":
             self.stats.latencies_s.append(time.monotonic() - rx)
@@ -415,6 +423,8 @@ class OffboardDaemon:
     def _tick(self, t_s: float) -> None:
         self._t_tick = t_s
         a = self.assembler
+        if self.recorder is not None:
+            self.recorder.tick(t_s, a.state_time_s, self.phase, target_system=self.link.target_system)
         if self.phase == "flying":
             if a.reboots:
                 self._law_stop = "vehicle rebooted (timestamps went back)"
@@ -495,6 +505,10 @@ class OffboardDaemon:
                                  remotes=self.remotes) as conn:
             self.link = VehicleLink(conn, self.cfg.sysid)
             conn.on_message.append(lambda m, ch: self._on_message(m, ch.rx_time_s))
+            if self.recorder is not None:
+                rec = self.recorder
+                # Logged on the vehicle's clock (like everything else in the file), in arrival order.
+                conn.on_chunk.append(lambda ch: rec.inbound_frame(self._now_vehicle(), ch.data, ch.datagram))
             self.link_open.set()
             if conn.endpoint.scheme in ("udpout", "tcp", "serial"):
                 self.link.send_heartbeat()  # a listening vehicle must hear us first

@@ -16,9 +16,10 @@
   ``reference`` passed to ``step``), then the ``/setpoint`` sent. No ``/mavlink/in`` is recorded
   between a tick and its control signals (the daemon's tick is synchronous). A tick is stepped when
   its ``/control/signals`` follows it (or, if the tick says ``step``, as it says); the step is
-  ``controller.step(state_time_s, assembler.state(), reference)`` with the assembler as it was at
-  the tick. The controller is ``make_controller(settings.controller, output="rates")``, reset at
-  the first ``flying`` tick and at every tick with ``reset: true``.
+  ``controller.step`` with :func:`offboard.daemon.lawstep.law_inputs` of the assembler as it was
+  at the tick (the same function the daemon uses). The controller is
+  ``make_controller(settings.controller, output="rates")``, reset at the first ``flying`` tick and
+  at every tick with ``reset: true``.
 
 The replayed step goes through :func:`~offboard.daemon.setpoint.rate_setpoint` and is compared with
 the next recorded ``/setpoint``: with the recorded configuration every difference is exactly 0.0
@@ -45,6 +46,7 @@ from offboard.conf import Layers, build, read_yaml, to_plain
 from offboard.control import make_controller
 from offboard.control.types import NonFiniteInputError, VehicleState
 from offboard.daemon.config import DaemonSettings
+from offboard.daemon.lawstep import LawInputs, law_inputs
 from offboard.daemon.setpoint import RateSetpoint, UnsafeSetpoint, rate_setpoint
 from offboard.daemon.state import StateAssembler
 from offboard.mavlink.codec import MavCodec
@@ -135,17 +137,18 @@ def replay_recording(path: str | Path, recorder: Recorder | None = None, *, conf
     def do_step(p: dict[str, Any], ref_dict: dict[str, Any]) -> RateSetpoint | None:
         nonlocal stepped, setpoints, time_mismatch
         tick = p["tick"]
-        st: VehicleState | None = p["state"]
-        t = tick.get("state_time_s", tick.get("t_s", math.nan))
-        if st is None:
+        inputs: LawInputs | None = p["inputs"]
+        if inputs is None:
             steps_skipped["no state at the tick"] += 1
             return None
-        if t != p["state_time"]:
+        st = inputs.state
+        t = inputs.t_law_s
+        if tick.get("state_time_s", inputs.state_time_s) != inputs.state_time_s:
             time_mismatch += 1
         ref = reference_from_dict(ref_dict)
         stepped += 1
         try:
-            out = ctrl.step(t, st, ref)
+            out = ctrl.step(t, st, ref, state_time_s=inputs.state_time_s)
             sp = rate_setpoint(out, max_rates)
         except (NonFiniteInputError, UnsafeSetpoint, ValueError) as exc:
             steps_skipped[f"controller: {type(exc).__name__}"] += 1
@@ -198,7 +201,8 @@ def replay_recording(path: str | Path, recorder: Recorder | None = None, *, conf
             if isinstance(t, float | int):
                 t_first = t if t_first is None else t_first
                 t_last = t
-            pending = {"tick": d, "state": asm.state(), "state_time": asm.state_time_s}
+            tick_t = float(t) if isinstance(t, float | int) else asm.state_time_s
+            pending = {"tick": d, "inputs": law_inputs(asm, tick_t, settings_.daemon.predict_latency)}
         elif topic == "/control/signals":
             if recorder is not None:
                 recorder.copy("/recorded/control/signals", S.CONTROL_SIGNALS, d.get("t_s", now[0]), m.raw)
@@ -232,7 +236,7 @@ def replay_recording(path: str | Path, recorder: Recorder | None = None, *, conf
                 recorder.series(t, "/replay/diff", {"thrust_norm": diffs[0], "p_frd_rad_s": diffs[1],
                                                     "q_frd_rad_s": diffs[2], "r_frd_rad_s": diffs[3]})
         elif topic == "/vehicle/state":
-            snap = pending["state"] if pending is not None else None
+            snap = pending["inputs"].state if pending is not None and pending["inputs"] is not None else None
             if snap is not None and not _state_equal(snap, d):
                 state_mismatch += 1
         elif topic == "/events" and recorder is not None:

@@ -25,6 +25,7 @@ from offboard.conf import to_plain
 from offboard.control import make_controller
 from offboard.control.types import Reference
 from offboard.daemon.config import DaemonSettings
+from offboard.daemon.lawstep import law_inputs
 from offboard.daemon.setpoint import IDLE, rate_setpoint
 from offboard.daemon.state import StateAssembler
 from offboard.mavlink.codec import MavCodec
@@ -237,9 +238,10 @@ def record_synthetic_flight(path: str | Path, settings: DaemonSettings, *, ticks
             phase = "flying" if k >= preroll_ticks else "preroll"
             rec.tick(t, asm.state_time_s, phase)
             n.ticks += 1
-            st = asm.state()
+            inputs = law_inputs(asm, t, settings.daemon.predict_latency)  # as the daemon does
             sp = IDLE
-            if phase == "flying" and st is not None:
+            if phase == "flying" and inputs is not None:
+                st = inputs.state
                 if not flying:
                     ctrl.reset()
                     flying = True
@@ -250,10 +252,10 @@ def record_synthetic_flight(path: str | Path, settings: DaemonSettings, *, ticks
                                 vel_enu_m_s=(-w * math.sin(w * tau), w * math.cos(w * tau), 0.0),
                                 acc_enu_m_s2=(-w * w * math.cos(w * tau), -w * w * math.sin(w * tau), 0.0),
                                 yaw_rate_rad_s=0.1)
-                out = ctrl.step(asm.state_time_s, st, ref)
+                out = ctrl.step(inputs.t_law_s, st, ref, state_time_s=inputs.state_time_s)
                 sp = rate_setpoint(out, max_rates)
-                rec.state(t, st)
-                rec.control(asm.state_time_s, out, ref)
+                rec.state(inputs.t_law_s, st)
+                rec.control(inputs.t_law_s, out, ref)
                 n.stepped += 1
             rec.setpoint(t, sp.thrust_norm, sp.body_rates_frd_rad_s, round(t * 1e3))
             n.setpoints += 1
