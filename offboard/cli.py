@@ -46,7 +46,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
         sets.append(f"daemon.sysid={args.sysid}")
     settings = load_daemon_settings(args.config, sets)
     mission = load_mission(args.mission)
-    return asyncio.run(run_daemon(settings, mission, args.connect))
+    default_record = Path("runs") / f"flight-{time.strftime('%Y%m%d-%H%M%S')}.mcap"
+    record = None if args.no_record else Path(args.record or default_record)
+    return asyncio.run(run_daemon(settings, mission, args.connect, record=record))
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
@@ -152,6 +154,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--config", metavar="FILE", help="daemon config file on top of config/daemon/defaults.yaml")
     p.add_argument("--set", dest="sets", metavar="K=V", action="append", default=[],
                    help="override a dotted key, e.g. --set daemon.rate_hz=250")
+    p.add_argument("--record", metavar="FILE.mcap", help="flight recording (default: runs/flight-<time>.mcap)")
+    p.add_argument("--no-record", action="store_true", help="do not record the flight")
     p.set_defaults(func=_cmd_run)
 
     p = sub.add_parser("demo", help="fly the paper's hover scenario against the embedded mock vehicle (lockstep)")

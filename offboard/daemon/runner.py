@@ -3,16 +3,20 @@
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import os
 import signal
 import sys
 from contextlib import suppress
+from pathlib import Path
 from typing import Any
 
+from offboard.conf import to_plain
 from offboard.daemon.config import DaemonSettings
 from offboard.daemon.daemon import DaemonError, DaemonResult, OffboardDaemon
 from offboard.daemon.link import CommandTimeout, NoVehicle
 from offboard.daemon.mission import Mission
+from offboard.recording.writer import Recorder
 
 
 def install_signal_handlers(stop: asyncio.Event) -> None:
@@ -50,10 +54,22 @@ def format_summary(res: DaemonResult) -> str:
     return "\n".join(lines)
 
 
-async def run_daemon(settings: DaemonSettings, mission: Mission, url: str, *, lockstep: bool = False) -> int:
+async def run_daemon(settings: DaemonSettings, mission: Mission, url: str, *, lockstep: bool = False,
+                     record: Path | None = None) -> int:
     stop = asyncio.Event()
     install_signal_handlers(stop)
-    daemon = OffboardDaemon(settings, mission, url, lockstep=lockstep, stop=stop)
+    with contextlib.ExitStack() as stack:
+        recorder = None
+        if record is not None:
+            record.parent.mkdir(parents=True, exist_ok=True)
+            recorder = stack.enter_context(Recorder(record, config=to_plain(settings), metadata={
+                "command": "offboard run", "url": url, "mission": mission.name}))
+            print(f"recording to {record}", file=sys.stderr)
+        daemon = OffboardDaemon(settings, mission, url, lockstep=lockstep, stop=stop, recorder=recorder)
+        return await _run(daemon, stop)
+
+
+async def _run(daemon: OffboardDaemon, stop: asyncio.Event) -> int:
     try:
         res = await daemon.run()
     except (NoVehicle, ConnectionError) as exc:
