@@ -116,3 +116,31 @@ def test_rates_mode_sends_what_the_observer_sees() -> None:
     m = ROBUST.model
     assert out.thrust_n == pytest.approx(m.weight_n, rel=1e-6)
     assert out.thrust_norm == pytest.approx(m.hover_throttle, rel=1e-6)
+
+
+def test_thrust_curve_map_passes_through_hover_and_inverts() -> None:
+    from offboard.control.thrust_model import ThrustModel
+    from offboard.vehicle import vehicle_file
+    from sitl_mock.multirotor import load_vehicle
+
+    quad = load_vehicle(str(vehicle_file("quad-x")))
+    tm = ThrustModel.from_vehicle("curve", quad)
+    # f = (m g / T_max − h)/(h² − h) = (1/3 − 1/2)/(1/4 − 1/2) = 2/3 for quad-x (3 m g, hover 0.5).
+    assert tm.curve_factor == pytest.approx(2.0 / 3.0)
+    assert tm.newtons(quad.hover_throttle) == pytest.approx(quad.weight_n)
+    assert tm.normalize(quad.weight_n) == pytest.approx(quad.hover_throttle)
+    for n in (0.0, 0.1, 0.37, 0.8, 1.0):
+        assert tm.normalize(tm.newtons(n)) == pytest.approx(n, abs=1e-12)
+
+
+def test_observer_sees_the_lagged_thrust_average() -> None:
+    # A thrust step from T0 to T1 through a first-order lag τ, held for a step h, averages
+    # T1 + (T0 − T1)(τ/h)(1 − e^(−h/τ)) over that step (analytic).
+    cfg = load_scenario(sets=["controller.thrust_lag_s=0.03"]).controller
+    ctrl = make_controller(cfg, "rates")
+    tau, h = 0.03, 0.01
+    ctrl._delivered_thrust(10.0, 0.0)  # type: ignore[attr-defined]
+    ctrl._h = h  # type: ignore[attr-defined]
+    got = ctrl._delivered_thrust(20.0, h)  # type: ignore[attr-defined]  # the lag has settled at 10 N
+    expected = 20.0 + (10.0 - 20.0) * (tau / h) * (1 - math.exp(-h / tau))
+    assert got == pytest.approx(expected, rel=1e-12)

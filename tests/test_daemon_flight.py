@@ -55,6 +55,13 @@ async def test_hover_converges_with_20_percent_loss_both_ways() -> None:
     assert faults.lost > 0.1 * (faults.lost + faults.passed)  # the loss really happened
 
 
+async def test_hover_converges_with_30_ms_latency_and_20_percent_loss_both_ways() -> None:
+    run = await run_demo("px4", sets=["mock.faults.inbound.loss_pct=20", "mock.faults.outbound.loss_pct=20",
+                                      "mock.faults.inbound.latency_ms=30", "mock.faults.outbound.latency_ms=30"])
+    _assert_good_flight(run.metrics)
+    assert run.mock.counters.faults_outbound.delayed > 1000
+
+
 async def test_telemetry_blackout_hands_over_within_the_staleness_limit() -> None:
     run = await run_demo("px4", sets=["mock.faults.outbound.blackout_s=[[20.0, 24.0]]"])
     res = run.result

@@ -35,7 +35,8 @@ limits:
   max_yaw_rate_rad_s: 3.49      # PX4 MC_YAWRATE_MAX 200 deg/s
   max_u_roll_pitch_n: null      # null: one rotor's full thrust, max_thrust_n / 4
   max_u_yaw_n_m: null           # null: d/b * max_thrust_n / 2
-thrust_model: hover             # normalized = hover_throttle * u1 / (m g), as PX4 does
+thrust_model: hover             # normalized = hover_throttle * u1 / (m g), as PX4 does (or max | curve)
+thrust_lag_s: 0.0               # rate-output mode: motor lag the z observer assumes (0 = none)
 pid:
   # PX4 defaults (mc_pos_control, mc_att_control params) for the outer loops; the rate loop in physical units (rad/s^2 per rad/s).
   pos_p_xy: 0.95                # MPC_XY_P

@@ -23,13 +23,23 @@ daemon:
 controller:
   # Rate-output mode: only stage 1 of the attitude backstepping is used (alpha = phi_d_dot - c e),
   # so c on roll/pitch/yaw is the attitude P gain of the cascade; PX4's MC_ROLL_P is 6.5, MC_YAW_P 2.8.
-  # x, y see the attitude cascade's lag (~0.2 s): a 0.05 m/s boundary layer with delta_hat up to 2
-  # is an effective gain of 40 /s on s and drove a 2 Hz roll/pitch limit cycle (+-0.35 rad, rates
-  # saturated 14 % of the time) against the mock; 0.5 m/s removes it (README "Rate-output mode").
+  # The other changes from the paper-plant defaults make the cascade robust to 30-40 ms of link
+  # latency (README "Rate-output mode"): with dead_zone 0.01 delta_hat sits at delta_max, so
+  # delta_max/boundary_width is a fixed extra gain; on z (2/0.05 = 40 /s) it left 8 deg of phase
+  # margin and went unstable with 30 ms of latency, so z has no switching term (gamma 0); x, y get
+  # a 1 m/s boundary layer (2 /s) and a faster observer (a = 30, consistent with the plant since it
+  # is fed the measured attitude); the command filter at 40 rad/s costs the x loop less phase.
   gains:
-    x:     {boundary_width: 0.5}
-    y:     {boundary_width: 0.5}
+    x:     {boundary_width: 1.0, a: 30.0}
+    y:     {boundary_width: 1.0, a: 30.0}
+    z:     {gamma: 0.0}
     roll:  {c: 6.5}
     pitch: {c: 6.5}
     yaw:   {c: 2.8}
-  command_filter: {omega_n_rad_s: 20.0}
+  command_filter: {omega_n_rad_s: 40.0}
+  # The mock (and PX4 with THR_MDL_FAC = 0) passes normalized thrust to rotors whose thrust goes as
+  # omega^2: the curve map keeps the z loop's gain at its design value (the linear `hover` map was
+  # 1.5x off at hover on quad-x). The z observer is fed the thrust the rotors deliver after the
+  # motor lag (quad-x airframe.motor_time_constant_s), not the one just sent.
+  thrust_model: curve
+  thrust_lag_s: 0.03

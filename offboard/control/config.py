@@ -134,8 +134,12 @@ class ControllerConfig:
     #: Shapes step references r into r, ṙ, r̈ (ndo-sbc.md §6.7); off: references used as given.
     prefilter: FilterConfig
     limits: LimitsConfig
-    #: Normalized thrust from u1: ``hover`` = hover_throttle·u1/(m g) (PX4's own map), ``max`` = u1/T_max.
-    thrust_model: Literal["hover", "max"]
+    #: Normalized thrust from u1: ``hover`` = hover_throttle·u1/(m g) (PX4's own map), ``max`` = u1/T_max,
+    #: ``curve`` = PX4's THR_MDL_FAC thrust curve through the hover point (offboard/control/thrust_model.py).
+    thrust_model: Literal["hover", "max", "curve"]
+    #: Rate-output mode: first-order lag (s) of the thrust the rotors deliver after a new setpoint
+    #: (the motor time constant); the z observer is fed that thrust, not the one just sent. 0: off.
+    thrust_lag_s: float = field(metadata=bounds(ge=0))
     pid: PidConfig
     model: VehicleParams
 

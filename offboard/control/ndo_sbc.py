@@ -93,6 +93,29 @@ class NdoSbcController:
         self._t_prev: float | None = None
         self._ts_prev: float | None = None
         self._inputs = InputHistory()
+        self._u1_act: float | None = None  # thrust the rotors deliver (rate mode, thrust_lag_s > 0)
+        self._u1_prev = 0.0
+        self._h = 0.0
+
+    def _delivered_thrust(self, u1: float, dt_s: float) -> float:
+        """Mean thrust the rotors deliver over the coming step after *u1* is sent (first-order lag).
+
+        With lag τ the delivered thrust T_a relaxes toward the last command: over the previous step
+        T_a ← u_prev + (T_a − u_prev) e^(−dt/τ); over the coming step of length h (taken as the last
+        one) its average is T_a + (u1 − T_a) β, β = 1 − (τ/h)(1 − e^(−h/τ)). Exact for a held command.
+        """
+        tau = self.cfg.thrust_lag_s
+        if tau <= 0.0:
+            return u1
+        if self._u1_act is None:
+            self._u1_act = u1
+        elif dt_s > 0.0:
+            self._u1_act = self._u1_prev + (self._u1_act - self._u1_prev) * math.exp(-dt_s / tau)
+            self._h = dt_s
+        h = self._h
+        beta = 1.0 - (tau / h) * (1.0 - math.exp(-h / tau)) if h > 0.0 else 0.0
+        self._u1_prev = u1
+        return self._u1_act + (u1 - self._u1_act) * beta
 
     def reset(self) -> None:
         """Forget all internal state (observers, δ̂, filters); the next step starts afresh."""
@@ -103,6 +126,9 @@ class NdoSbcController:
         self._inputs.clear()
         self._t_prev = None
         self._ts_prev = None
+        self._u1_act = None
+        self._u1_prev = 0.0
+        self._h = 0.0
 
     def step(self, t_s: float, state: VehicleState, ref: Reference,
              state_time_s: float | None = None) -> ControlOutput:
@@ -231,7 +257,9 @@ class NdoSbcController:
         # 6. Feed the observers what was applied; freeze adaptation where an input saturated.
         ux_real, uy_real = virtual_inputs(phi, theta, psi)
         if self._use_ndo:
-            self._inputs.add(t_s, (u1 / m * ux_real, u1 / m * uy_real, -grav + tilt_cos / m * u1, *w_att))
+            u1_obs = u1 if torque_mode else self._delivered_thrust(u1, dt)
+            self._inputs.add(t_s, (u1_obs / m * ux_real, u1_obs / m * uy_real, -grav + tilt_cos / m * u1_obs,
+                                   *w_att))
         if thrust_sat:
             ch_z.hold_adaptation()
         if thrust_sat or tilt_sat:
