@@ -24,7 +24,8 @@ def _cmd_paper(args: argparse.Namespace) -> int:
 
     out = Path(args.out) if args.out else Path("runs") / f"paper-{time.strftime('%Y%m%d-%H%M%S')}"
     variants = [v.strip() for v in args.compare.split(",")] if args.compare else None
-    results = run_paper(args.scenario, args.sets, out, variants, figures=not args.no_plots)
+    results = run_paper(args.scenario, args.sets, out, variants, figures=not args.no_plots,
+                        record=args.record)
     print(summary_table(results))
     print(f"\nwrote {out}/")
     return 0
@@ -142,6 +143,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--compare", metavar="V1,V2,...",
                    help="run several controller variants (robust, paper, sbc, pid) and tabulate them")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+    p.add_argument("--record", action="store_true",
+                   help="also write paper.mcap (every step: state, law signals, true disturbance; ~28 MB for 30 s)")
     p.set_defaults(func=_cmd_paper)
 
     p = sub.add_parser("run", help="fly a mission with the NDO-SBC law on a SITL or a vehicle")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 from pathlib import Path
@@ -12,6 +13,7 @@ import numpy as np
 from offboard.conf import to_plain
 from offboard.metrics import paper_metrics
 from offboard.plots import plots_available, write_figures
+from offboard.recording.writer import Recorder
 from offboard.scenario import load_scenario
 from offboard.simulate import COLUMNS, SimResult, simulate
 
@@ -77,14 +79,19 @@ def summary_table(runs: list[dict[str, Any]]) -> str:
 
 
 def run_paper(scenario: str | None, sets: list[str], out: Path, variants: list[str] | None,
-              figures: bool = True) -> list[dict[str, Any]]:
+              figures: bool = True, record: bool = False) -> list[dict[str, Any]]:
     results = []
     for variant in variants or [None]:
         extra = [f"controller.variant={variant}"] if variant else []
         sc = load_scenario(scenario, [*sets, *extra])
-        res = simulate(sc)
-        metrics = paper_metrics(res)
         sub = out / sc.controller.variant if variants and len(variants) > 1 else out
+        sub.mkdir(parents=True, exist_ok=True)
+        with contextlib.ExitStack() as stack:
+            recorder = (stack.enter_context(Recorder(sub / "paper.mcap", config=to_plain(sc),
+                                                     metadata={"command": "offboard paper"}))
+                        if record else None)
+            res = simulate(sc, recorder)
+        metrics = paper_metrics(res)
         write_outputs(res, metrics, sub, figures)
         results.append(metrics)
     return results

@@ -15,6 +15,7 @@ import numpy as np
 
 from offboard.control import make_controller
 from offboard.control.types import NonFiniteInputError, Reference
+from offboard.recording.writer import Recorder
 from offboard.scenario import Scenario
 from sitl_mock.disturbances import DisturbanceSet
 from sitl_mock.paper_plant import PaperPlant
@@ -60,8 +61,12 @@ def _diverged(x: list[float]) -> str:
     return ""
 
 
-def simulate(sc: Scenario) -> SimResult:
-    """Run *sc* to its end (or until the state diverges) and return the recorded time series."""
+def simulate(sc: Scenario, recorder: Recorder | None = None) -> SimResult:
+    """Run *sc* to its end (or until the state diverges) and return the recorded time series.
+
+    With a *recorder* every control step also goes to MCAP: the state, the law's signals and the
+    true disturbance (``/paper/disturbance``), so ``offboard plot`` draws the same figures.
+    """
     wall0 = time.perf_counter()
     ctrl = make_controller(sc.controller, output="torque")
     dist = DisturbanceSet(sc.disturbance)
@@ -91,6 +96,12 @@ def simulate(sc: Scenario) -> SimResult:
         assert ua is not None
         sg = out.signals
         d_true = dist.at(t)
+        if recorder is not None:
+            st = plant.state()
+            recorder.state(t, st)
+            recorder.control(t, out, ref)
+            recorder.series(t, "/paper/disturbance", dict(zip(("d_x", "d_y", "d_z", "d_roll", "d_pitch", "d_yaw"),
+                                                              d_true)))
         rows.append((t, x[0], x[2], x[4], x[1], x[3], x[5], x[6], x[8], x[10], x[7], x[9], x[11],
                      out.thrust_n, ua[0], ua[1], ua[2], out.thrust_norm, *out.body_rates_flu_rad_s,
                      *sg.ref, *d_true, *sg.d_hat, *sg.delta_hat, *sg.e1, *sg.s,

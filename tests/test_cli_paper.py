@@ -48,3 +48,11 @@ def test_bench_writes_bench_json(tmp_path: Path) -> None:
     bench = json.loads((tmp_path / "bench.json").read_text())
     assert bench["controller_step_us.robust.rates"] > 0
     assert bench["paper_scenario_30s_1khz_wall_s"] > 0
+
+
+def test_paper_record_writes_an_mcap_that_plots(tmp_path: Path) -> None:
+    out = tmp_path / "rec"
+    assert main(["paper", "--out", str(out), "--no-plots", "--record", "--set", "sim.duration_s=2"]) == 0
+    assert (out / "paper.mcap").stat().st_size > 10_000
+    assert main(["plot", str(out / "paper.mcap"), "--out", str(tmp_path / "figs")]) == 0
+    assert (tmp_path / "figs" / "fig1_position.png").exists()

@@ -153,3 +153,12 @@ def test_demo_command_writes_metrics_recording_and_figures(tmp_path, capsys) -> 
     assert (out / "flight.mcap").stat().st_size > 100_000
     assert (out / "fig1_position.png").exists()
     assert "RMS hover error" in capsys.readouterr().out
+
+
+async def test_geofence_breach_hands_over_to_hold() -> None:
+    run = await run_demo("px4", sets=["offboard.daemon.geofence.max_enu_m=[100.0, 100.0, 6.0]"])
+    res = run.result
+    assert "geofence breached" in res.reason and not res.ok
+    assert any("hand-over to AUTO.LOITER confirmed" in e for _, e in res.events)
+    z = run.result.record.rows["z_m"]
+    assert max(z) < 7.5  # stopped on the way up to 10 m, soon after crossing 6 m
