@@ -39,6 +39,7 @@ YAW_RATE_IGNORE = 4
 THRUST_BODY_SET = 32
 THROTTLE_IGNORE = 64
 ATTITUDE_IGNORE = 128
+_RATES_IGNORE = ROLL_RATE_IGNORE | PITCH_RATE_IGNORE | YAW_RATE_IGNORE
 # SET_POSITION_TARGET_LOCAL_NED type_mask bits (POSITION_TARGET_TYPEMASK).
 POS_IGNORE = 0b111
 VEL_IGNORE = 0b111 << 3
@@ -171,6 +172,30 @@ class Autopilot:
         return True
 
     # ------------------------------------------------------------------ telemetry
+    def stream_frame(self, link: Link, msg_id: int, t_us: int) -> bytes | None:
+        """The frame of the stream *msg_id* due at *t_us* (what :meth:`build` + encoding give),
+        or None. The frequent streams are packed straight from their field values
+        (``tm.FAST_STREAMS``): no message object per sample."""
+        if msg_id in tm.FAST_STREAMS:
+            if not self.may_send(msg_id):
+                return None
+            phys = self.phys
+            if msg_id == mavlink.MAVLINK_MSG_ID_ATTITUDE:
+                args = tm.attitude_args(t_us, phys)
+            elif msg_id == mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED:
+                args = tm.local_position_ned_args(t_us, phys)
+            elif msg_id == mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION:
+                args = tm.attitude_quaternion_args(t_us, phys)
+            elif msg_id == mavlink.MAVLINK_MSG_ID_ODOMETRY:
+                args = tm.odometry_args(t_us, phys)
+            elif msg_id == mavlink.MAVLINK_MSG_ID_HIGHRES_IMU:
+                args = tm.highres_imu_args(t_us, phys, self.cfg.home)
+            else:
+                args = tm.global_position_int_args(t_us, phys, self.cfg.home)
+            return link.packers[msg_id](*args)
+        msg = self.build(link, msg_id, t_us)
+        return None if msg is None else link.conn.codec.encode(msg)
+
     def build(self, link: Link, msg_id: int, t_us: int) -> Msg | None:
         """The message *msg_id* at simulated time *t_us*, or None if this personality cannot send it."""
         mav = link.mav
@@ -254,12 +279,13 @@ class Autopilot:
                 self.counters.ignore("invalid quaternion")
                 return None
             q = (qv[0] / n, qv[1] / n, qv[2] / n, qv[3] / n)
-        used = [r for r, bit in zip(rates, (ROLL_RATE_IGNORE, PITCH_RATE_IGNORE, YAW_RATE_IGNORE)) if not mask & bit]
-        if not _finite(*used):
+        if mask & _RATES_IGNORE:  # rates the mask ignores are neither checked nor flown
+            rates = (0.0 if mask & ROLL_RATE_IGNORE else rates[0], 0.0 if mask & PITCH_RATE_IGNORE else rates[1],
+                     0.0 if mask & YAW_RATE_IGNORE else rates[2])
+        isfinite = math.isfinite
+        if not (isfinite(rates[0]) and isfinite(rates[1]) and isfinite(rates[2])):
             self.counters.ignore("non-finite rates")
             return None
-        rates = tuple(0.0 if mask & bit else r  # type: ignore[assignment]
-                      for r, bit in zip(rates, (ROLL_RATE_IGNORE, PITCH_RATE_IGNORE, YAW_RATE_IGNORE)))
         return AttitudeSetpoint(rates, q, thrust, mask)
 
     def parse_position_target(self, msg: Msg) -> PositionSetpoint | None:

@@ -1,10 +1,23 @@
 """Lockstep speed of the mock: ``python -m sitl_mock.bench_mock [--seconds 20] [--profile]``.
 
 1 kHz physics, PX4 personality, 250 Hz telemetry (ATTITUDE and LOCAL_POSITION_NED raised to 250 Hz
-on top of PX4's onboard defaults, as an offboard controller would), lockstep frames of 4 ms granted
-by a trivial scripted controller (:class:`sitl_mock.testing.LockstepController`: arm, OFFBOARD,
-hover thrust) over real UDP sockets on the same event loop and core. Prints the real-time factor
-(simulated seconds per wall second); ``--profile`` adds where the time goes (cProfile, top functions).
+on top of PX4's onboard defaults, as an offboard controller would), lockstep frames of 4 ms. Three
+figures, simulated seconds per wall second:
+
+(a) **mock alone in lockstep** — the figure the issue's "≥ 50× real time" target is about. The
+    grants come from an in-process source on the same event loop and core that does nothing but
+    answer each end-of-frame marker with a pre-encoded datagram (arm, OFFBOARD, then a hover
+    setpoint + the next grant, like (b)'s controller). Everything the mock does per frame is timed:
+    waking up for the datagram, decoding and handling it, physics, telemetry building and
+    encoding, its event-loop round trips, and its ``sendto`` calls (the datagrams go to a UDP
+    port nobody reads). Only the other side's work — a controller decoding ~4 messages per frame
+    and the kernel delivering them — is left out, because that is not the mock's.
+(b) **closed loop over UDP** with a trivial scripted controller
+    (:class:`sitl_mock.testing.LockstepController`) on the same core: what a Python client sees.
+    Also printed: the mock's own share of that run (its ``_advance`` and input ``dispatch``).
+(c) **free-running**, nobody granting or listening, at an unlimited speedup.
+
+``--profile`` runs (a) under cProfile and prints the top functions.
 """
 
 from __future__ import annotations
@@ -14,28 +27,33 @@ import asyncio
 import cProfile
 import io
 import pstats
+import socket
 import time
 from typing import Any
 
-from sitl_mock.testing import Gcs, LockstepController, mock_config
+from offboard.mavlink.codec import MavCodec
+from sitl_mock.testing import GCS_COMPID, GCS_SYSID, Gcs, LockstepController, mock_config
 from sitl_mock.vehicle import MockVehicle
+
+_STREAMS = ["px4.streams.ATTITUDE=250", "px4.streams.LOCAL_POSITION_NED=250"]
+_LOCKSTEP = ["time.lockstep=true", "time.hold_until_first_grant=true", "time.lockstep_timeout_wall_s=5"]
+_ARM = (1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)
+_OFFBOARD = (1, 1, 176, 0, 1, 6, 0, 0, 0, 0, 0)
 
 
 def _script(gcs: Gcs) -> Any:
     def script(t_ms: int, frame: list[Any]) -> tuple[tuple[float, float, float], float]:
         if t_ms == 8:
-            gcs.send(gcs.mav.command_long_encode(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0))
+            gcs.send(gcs.mav.command_long_encode(*_ARM))
         elif t_ms == 16:
-            gcs.send(gcs.mav.command_long_encode(1, 1, 176, 0, 1, 6, 0, 0, 0, 0, 0))
+            gcs.send(gcs.mav.command_long_encode(*_OFFBOARD))
         return (0.0, 0.0, 0.0), 0.5
     return script
 
 
-async def bench(seconds: float, frame_ms: int, extra_sets: list[str]) -> tuple[float, float, MockVehicle, int]:
-    sets = ["time.lockstep=true", "time.hold_until_first_grant=true", "time.lockstep_timeout_wall_s=5",
-            "px4.streams.ATTITUDE=250",
-            "px4.streams.LOCAL_POSITION_NED=250", *extra_sets]
-    cfg, p_vehicle, p_client = mock_config("px4", sets)
+async def closed_loop(seconds: float, frame_ms: int, extra_sets: list[str]) -> tuple[float, float, float, int]:
+    """(b): (simulated s, wall s, the mock's own wall s, messages the controller received)."""
+    cfg, p_vehicle, p_client = mock_config("px4", [*_LOCKSTEP, *_STREAMS, *extra_sets])
     async with Gcs(f"udpin:127.0.0.1:{p_client}", ("127.0.0.1", p_vehicle)) as gcs, MockVehicle(cfg) as veh:
         mock_s = _instrument(veh)
         ctl = LockstepController(gcs, frame_ms, _script(gcs))
@@ -66,10 +84,68 @@ def _instrument(veh: MockVehicle) -> list[float]:
     return acc
 
 
+def _grant_datagrams(frames: int, frame_ms: int) -> list[bytes]:
+    """What (b)'s controller sends after frame k (k = 0 first): the scripted commands, then a hover
+    setpoint and the next grant in one datagram — encoded up front, so timing (a) counts none of it."""
+    gcs = MavCodec(GCS_SYSID, GCS_COMPID)
+    mav = gcs.mav
+    out = [gcs.encode(mav.system_time_encode(0, frame_ms))]
+    for k in range(1, frames + 1):
+        t_ms = k * frame_ms
+        data = b""
+        if t_ms == 8:
+            data += gcs.encode(mav.command_long_encode(*_ARM))
+        elif t_ms == 16:
+            data += gcs.encode(mav.command_long_encode(*_OFFBOARD))
+        data += gcs.encode(mav.set_attitude_target_encode(0, 1, 1, 128, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, 0.5))
+        out.append(data + gcs.encode(mav.system_time_encode(0, t_ms + frame_ms)))
+    return out
+
+
+async def mock_alone(seconds: float, frame_ms: int, extra_sets: list[str]) -> tuple[float, float, MockVehicle]:
+    """(a): (simulated s, wall s, the vehicle). The mock's datagrams go out on its socket as usual;
+    each end-of-frame marker is answered, on the next event-loop iteration (as a datagram arriving
+    then would be), by queueing the next pre-encoded datagram on the mock's transport, exactly
+    where a received datagram lands."""
+    frames = round(seconds * 1000) // frame_ms
+    grants = iter(_grant_datagrams(frames, frame_ms))
+    cfg, _, p_client = mock_config("px4", [*_LOCKSTEP, *_STREAMS, *extra_sets])
+    done = asyncio.Event()
+    loop = asyncio.get_running_loop()
+    # A bound socket that is never read: the datagrams are delivered (and dropped once its buffer is
+    # full) as to a real client, without the ICMP "port unreachable" a closed port costs per send.
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sink:
+        sink.bind(("127.0.0.1", p_client))
+        async with MockVehicle(cfg) as veh:
+            link = veh.links[0]
+            transport: Any = link.conn.transport
+            peer = ("127.0.0.1", 9)  # never sent to: peers are recorded only by a real receive
+            queue_marker = link.queue_marker
+
+            def grant() -> None:
+                data = next(grants, None)
+                if data is None:
+                    done.set()
+                else:
+                    transport._push(data, True, peer)
+
+            def marker_then_grant(*args: Any) -> None:
+                queue_marker(*args)
+                loop.call_soon(grant)
+
+            link.queue_marker = marker_then_grant  # type: ignore[method-assign]
+            t0 = time.perf_counter()
+            grant()
+            await done.wait()
+            wall = time.perf_counter() - t0
+    modes = [e.detail for e in veh.events_of("mode")]
+    assert veh.events_of("arming") and "OFFBOARD" in modes, "the scripted grants did not arm and switch to OFFBOARD"
+    return veh.sim_time_s, wall, veh
+
+
 async def free_run(seconds: float, extra_sets: list[str]) -> float:
-    """Free-running as fast as possible with the same streams and nobody listening: the mock alone."""
-    sets = ["px4.streams.ATTITUDE=250", "px4.streams.LOCAL_POSITION_NED=250", *extra_sets]
-    cfg, _, _ = mock_config("px4", sets, speedup=1e9)
+    """(c): free-running as fast as possible with the same streams and nobody listening."""
+    cfg, _, _ = mock_config("px4", [*_STREAMS, *extra_sets], speedup=1e9)
     async with MockVehicle(cfg) as veh:
         t0 = time.perf_counter()
         await veh.clock.sleep_until(seconds)
@@ -81,25 +157,29 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--seconds", type=float, default=20.0, help="simulated seconds to run")
     ap.add_argument("--frame-ms", type=int, default=4, help="lockstep frame (grant step), ms")
     ap.add_argument("--set", action="append", default=[], help="extra mock config overrides")
-    ap.add_argument("--profile", action="store_true")
+    ap.add_argument("--profile", action="store_true", help="profile (a) and print the top functions")
     args = ap.parse_args(argv)
     prof = cProfile.Profile() if args.profile else None
     if prof:
         prof.enable()
-    sim, wall, mock_s, received = asyncio.run(bench(args.seconds, args.frame_ms, args.set))
+    sim, wall, _ = asyncio.run(mock_alone(args.seconds, args.frame_ms, args.set))
     if prof:
         prof.disable()
     print(f"lockstep {args.frame_ms} ms frames, 1 kHz physics, 250 Hz ATTITUDE + LOCAL_POSITION_NED "
-          f"(+ PX4 onboard defaults), {received / sim:.0f} messages per simulated second to the controller:")
-    print(f"  closed loop over UDP, one core:  {sim / wall:6.1f}x real time ({sim:.1f} s in {wall:.2f} s)")
-    print(f"  the mock's own work in that run: {sim / mock_s:6.1f}x real time ({100 * mock_s / wall:.0f} % of the "
-          "wall time; the rest is the controller, the event loop and the sockets)")
-    if not prof:
-        print(f"  free-running, nobody listening:  {asyncio.run(free_run(args.seconds, args.set)):6.1f}x real time")
+          "(+ PX4 onboard defaults), one core:")
+    print(f"  (a) mock alone in lockstep:        {sim / wall:6.1f}x real time ({sim:.1f} s in {wall:.2f} s, "
+          f"{1e6 * wall / (sim * 1000 / args.frame_ms):.0f} us per frame) <- the issue's >= 50x target")
     if prof:
         out = io.StringIO()
-        pstats.Stats(prof, stream=out).sort_stats("tottime").print_stats(18)
+        pstats.Stats(prof, stream=out).sort_stats("tottime").print_stats(25)
         print(out.getvalue())
+        return
+    sim, wall, mock_s, received = asyncio.run(closed_loop(args.seconds, args.frame_ms, args.set))
+    print(f"  (b) closed loop over UDP:          {sim / wall:6.1f}x real time ({sim:.1f} s in {wall:.2f} s; "
+          f"{received / sim:.0f} messages per simulated second to a trivial Python controller)")
+    print(f"      the mock's own work in (b):    {sim / mock_s:6.1f}x real time ({100 * mock_s / wall:.0f} % of "
+          "the wall time; the rest is the controller, the event loop and the sockets)")
+    print(f"  (c) free-running, nobody listening: {asyncio.run(free_run(args.seconds, args.set)):5.1f}x real time")
 
 
 if __name__ == "__main__":

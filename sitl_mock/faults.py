@@ -69,6 +69,9 @@ class FaultInjector(Generic[P]):
         self._held: P | None = None
         self._held_release_us = 0
         self.stats = FaultStats()
+        if not self.active:
+            # Every telemetry frame passes here: without faults, skip straight to delivery.
+            self.push = self._pass  # type: ignore[method-assign]
 
     def _chance(self, pct: float) -> bool:
         return pct > 0.0 and self.rng.random() * 100.0 < pct
@@ -76,11 +79,14 @@ class FaultInjector(Generic[P]):
     def in_blackout(self, now_us: int) -> bool:
         return any(a <= now_us < b for a, b in self._blackouts_us)
 
+    def _pass(self, packet: P, now_us: int) -> None:
+        self.stats.passed += 1
+        self.deliver(packet)
+
     def push(self, packet: P, now_us: int) -> None:
         """Offer one packet at simulated time *now_us*."""
         if not self.active:
-            self.stats.passed += 1
-            self.deliver(packet)
+            self._pass(packet, now_us)
             return
         cfg = self.cfg
         if self._blackouts_us and self.in_blackout(now_us):

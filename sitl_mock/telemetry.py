@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable
+from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
@@ -33,7 +34,8 @@ STREAM_NAMES: dict[int, str] = {v: k for k, v in STREAM_IDS.items()}
 EARTH_RADIUS_M = 6378137.0  #: WGS-84 equatorial radius (flat-earth offsets around home)
 #: Earth magnetic field at home, NED gauss (Zurich-like inclination; HIGHRES_IMU only).
 MAG_NED_GAUSS: Vec3 = (0.21, 0.01, 0.43)
-_NAN_COV = [math.nan] + [0.0] * 20  # MAVLink: covariance[0] = NaN means "unknown"
+_NAN_COV = (math.nan,) + (0.0,) * 20  # MAVLink: covariance[0] = NaN means "unknown"
+_ZERO4 = (0.0, 0.0, 0.0, 0.0)
 
 # SYS_STATUS sensor bits (MAV_SYS_STATUS_SENSOR).
 SENSORS_PRESENT = (mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
@@ -105,34 +107,58 @@ def hz_to_us(hz: float) -> int:
 
 
 # ------------------------------------------------------------------------------------- builders
-def attitude(mav: mavlink.MAVLink, t_us: int, phys: Multirotor) -> mavlink.MAVLink_message:
+# The streams sent every few physics steps come in two parts: ``*_args`` gives the arguments of
+# pymavlink's ``*_encode`` (what a link's packer turns straight into a frame, see
+# :data:`FAST_STREAMS`), and the builder of the same name wraps them in a message object for the
+# rare callers that want one (REQUEST_MESSAGE).
+Args = tuple[Any, ...]
+
+
+def attitude_args(t_us: int, phys: Multirotor) -> Args:
     roll, pitch, yaw = euler_from_quat(phys.q_ned_frd)
     p, q, r = phys.omega_frd_rad_s
-    return mav.attitude_encode(t_us // 1000, roll, pitch, yaw, p, q, r)
+    return t_us // 1000, roll, pitch, yaw, p, q, r
+
+
+def attitude(mav: mavlink.MAVLink, t_us: int, phys: Multirotor) -> mavlink.MAVLink_message:
+    return mav.attitude_encode(*attitude_args(t_us, phys))
+
+
+def attitude_quaternion_args(t_us: int, phys: Multirotor) -> Args:
+    w, x, y, z = phys.q_ned_frd
+    p, q, r = phys.omega_frd_rad_s
+    return t_us // 1000, w, x, y, z, p, q, r, _ZERO4
 
 
 def attitude_quaternion(mav: mavlink.MAVLink, t_us: int, phys: Multirotor) -> mavlink.MAVLink_message:
-    w, x, y, z = phys.q_ned_frd
-    p, q, r = phys.omega_frd_rad_s
-    return mav.attitude_quaternion_encode(t_us // 1000, w, x, y, z, p, q, r, [0.0, 0.0, 0.0, 0.0])
+    *args, offset_q = attitude_quaternion_args(t_us, phys)
+    return mav.attitude_quaternion_encode(*args, list(offset_q))
+
+
+def local_position_ned_args(t_us: int, phys: Multirotor) -> Args:
+    x, y, z = phys.pos_ned_m
+    vx, vy, vz = phys.vel_ned_m_s
+    return t_us // 1000, x, y, z, vx, vy, vz
 
 
 def local_position_ned(mav: mavlink.MAVLink, t_us: int, phys: Multirotor) -> mavlink.MAVLink_message:
-    x, y, z = phys.pos_ned_m
-    vx, vy, vz = phys.vel_ned_m_s
-    return mav.local_position_ned_encode(t_us // 1000, x, y, z, vx, vy, vz)
+    return mav.local_position_ned_encode(*local_position_ned_args(t_us, phys))
 
 
-def odometry(mav: mavlink.MAVLink, t_us: int, phys: Multirotor) -> mavlink.MAVLink_message:
+def odometry_args(t_us: int, phys: Multirotor) -> Args:
     """PX4 ``ODOMETRY.hpp``: pose in LOCAL_NED, velocity in the child frame BODY_FRD."""
     q = phys.q_ned_frd
     x, y, z = phys.pos_ned_m
     w, qx, qy, qz = q
     vb = rotate((w, -qx, -qy, -qz), phys.vel_ned_m_s)  # NED → FRD
     p, qr, r = phys.omega_frd_rad_s
-    return mav.odometry_encode(t_us, mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_BODY_FRD, x, y, z,
-                               list(q), vb[0], vb[1], vb[2], p, qr, r, _NAN_COV, _NAN_COV, 0,
-                               mavlink.MAV_ESTIMATOR_TYPE_NAIVE, 100)
+    return (t_us, mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_BODY_FRD, x, y, z, q, vb[0], vb[1], vb[2],
+            p, qr, r, _NAN_COV, _NAN_COV, 0, mavlink.MAV_ESTIMATOR_TYPE_NAIVE, 100)
+
+
+def odometry(mav: mavlink.MAVLink, t_us: int, phys: Multirotor) -> mavlink.MAVLink_message:
+    a = odometry_args(t_us, phys)
+    return mav.odometry_encode(*a[:6], list(a[6]), *a[7:13], list(a[13]), list(a[14]), *a[15:])
 
 
 def pressure_hpa(alt_amsl_m: float) -> float:
@@ -140,26 +166,44 @@ def pressure_hpa(alt_amsl_m: float) -> float:
     return 1013.25 * (1.0 - 2.25577e-5 * alt_amsl_m) ** 5.25588
 
 
-def highres_imu(mav: mavlink.MAVLink, t_us: int, phys: Multirotor, home: HomeConfig) -> mavlink.MAVLink_message:
+def highres_imu_args(t_us: int, phys: Multirotor, home: HomeConfig) -> Args:
     """Specific force (what an accelerometer reads, FRD) and body rates from the physics; no noise."""
     ax, ay, az = phys.specific_force_frd_m_s2
     p, q, r = phys.omega_frd_rad_s
     w, x, y, z = phys.q_ned_frd
     mx, my, mz = rotate((w, -x, -y, -z), MAG_NED_GAUSS)
     alt = home.alt_amsl_m - phys.pos_ned_m[2]
-    return mav.highres_imu_encode(t_us, ax, ay, az, p, q, r, mx, my, mz, pressure_hpa(alt), 0.0, alt, 25.0,
-                                  0x1FFF, 0)
+    return t_us, ax, ay, az, p, q, r, mx, my, mz, pressure_hpa(alt), 0.0, alt, 25.0, 0x1FFF, 0
 
 
-def global_position_int(mav: mavlink.MAVLink, t_us: int, phys: Multirotor, home: HomeConfig) -> mavlink.MAVLink_message:
+def highres_imu(mav: mavlink.MAVLink, t_us: int, phys: Multirotor, home: HomeConfig) -> mavlink.MAVLink_message:
+    return mav.highres_imu_encode(*highres_imu_args(t_us, phys, home))
+
+
+def global_position_int_args(t_us: int, phys: Multirotor, home: HomeConfig) -> Args:
     lat, lon = offset_lat_lon(home, phys.pos_ned_m[0], phys.pos_ned_m[1])
     z = phys.pos_ned_m[2]
     vx, vy, vz = phys.vel_ned_m_s
     yaw = euler_from_quat(phys.q_ned_frd)[2]
     hdg = round(math.degrees(yaw) * 100.0) % 36000
-    return mav.global_position_int_encode(t_us // 1000, round(lat * 1e7), round(lon * 1e7),
-                                          round((home.alt_amsl_m - z) * 1000.0), round(-z * 1000.0),
-                                          _i16(vx * 100.0), _i16(vy * 100.0), _i16(vz * 100.0), hdg)
+    return (t_us // 1000, round(lat * 1e7), round(lon * 1e7), round((home.alt_amsl_m - z) * 1000.0),
+            round(-z * 1000.0), _i16(vx * 100.0), _i16(vy * 100.0), _i16(vz * 100.0), hdg)
+
+
+def global_position_int(mav: mavlink.MAVLink, t_us: int, phys: Multirotor, home: HomeConfig) -> mavlink.MAVLink_message:
+    return mav.global_position_int_encode(*global_position_int_args(t_us, phys, home))
+
+
+#: The streams a link packs straight from ``*_args`` (message id → pymavlink name): those sent tens
+#: to hundreds of times per simulated second.
+FAST_STREAMS: dict[int, str] = {
+    mavlink.MAVLINK_MSG_ID_ATTITUDE: "attitude",
+    mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: "attitude_quaternion",
+    mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: "local_position_ned",
+    mavlink.MAVLINK_MSG_ID_ODOMETRY: "odometry",
+    mavlink.MAVLINK_MSG_ID_HIGHRES_IMU: "highres_imu",
+    mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: "global_position_int",
+}
 
 
 def offset_lat_lon(home: HomeConfig, north_m: float, east_m: float) -> tuple[float, float]:
@@ -195,8 +239,12 @@ def sys_status(mav: mavlink.MAVLink, battery: BatteryConfig, health: int) -> mav
                                  0, 0, 0)
 
 
+def system_time_args(t_us: int, epoch_unix_us: int) -> Args:
+    return epoch_unix_us + t_us, t_us // 1000
+
+
 def system_time(mav: mavlink.MAVLink, t_us: int, epoch_unix_us: int) -> mavlink.MAVLink_message:
-    return mav.system_time_encode(epoch_unix_us + t_us, t_us // 1000)
+    return mav.system_time_encode(*system_time_args(t_us, epoch_unix_us))
 
 
 def timesync_request(mav: mavlink.MAVLink, t_us: int) -> mavlink.MAVLink_message:

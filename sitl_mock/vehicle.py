@@ -63,6 +63,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from offboard.clock import ManualClock
+from offboard.mavlink.codec import split_frames
 from offboard.mavlink.connection import MavConnection
 from offboard.mavlink.transport import Chunk, UdpTransport
 from sitl_mock import telemetry as tm
@@ -148,16 +149,19 @@ class Link:
         self.inbound_delay: FaultInjector[Any] = FaultInjector(delay_faults, seed + 2, self._handle_now,
                                                                lambda m, rng: m)
         self.outbound: FaultInjector[bytes] = FaultInjector(faults.outbound, seed + 3, self._queue_frame, flip_bit)
+        #: Frame packers of the frequent streams (see Autopilot.stream_frame) and of the marker.
+        self.packers = {msg_id: conn.codec.packer(name) for msg_id, name in tm.FAST_STREAMS.items()}
+        self._pack_system_time = conn.codec.packer("system_time")
         self.faulty = self.inbound.active or self.inbound_delay.active or self.outbound.active
         if self.inbound.active:
             conn.rx_interceptor = self._on_chunk
-        conn.tx_interceptor = self._on_frame
+        conn.tx_interceptor = self.send_frame
         conn.on_message.append(self._on_message)
 
     # -------------------------------------------------------------- inbound
     def _on_chunk(self, chunk: Chunk) -> None:
         now = self.veh.t_us
-        frames = _split_frames(chunk.data) if self.veh.config.time.lockstep else None
+        frames = split_frames(chunk.data) if self.veh.config.time.lockstep else None
         if not frames or (len(frames) == 1 and _first_msg_id(frames[0]) != _MSG_ID_SYSTEM_TIME):
             self.inbound.push(chunk, now)
             return
@@ -193,7 +197,8 @@ class Link:
         """Encode and send *msg* (through the outbound faults, batched until :meth:`flush`)."""
         self.conn.send(msg)
 
-    def _on_frame(self, frame: bytes) -> None:
+    def send_frame(self, frame: bytes) -> None:
+        """Send a frame this link's codec encoded (the path :meth:`send` takes after encoding)."""
         self.outbound.push(frame, self.veh.t_us)
 
     def _queue_frame(self, frame: bytes) -> None:
@@ -203,10 +208,10 @@ class Link:
             self.conn.transport.send(frame)
             self.veh._datagrams += 1
 
-    def queue_marker(self, msg: Any) -> None:
-        """The lockstep end-of-frame marker: after everything pending (in the same datagram when
-        frames are coalesced), past the fault injector."""
-        frame = self.conn.codec.encode(msg)
+    def queue_marker(self, t_us: int) -> None:
+        """The lockstep end-of-frame marker (SYSTEM_TIME at *t_us*): after everything pending (in
+        the same datagram when frames are coalesced), past the fault injector."""
+        frame = self._pack_system_time(*tm.system_time_args(t_us, self.veh.config.time.epoch_unix_us))
         if self._coalesce:
             self._pending.append(frame)
         else:
@@ -247,24 +252,6 @@ def _first_msg_id(data: bytes) -> int:
     return -1
 
 
-def _split_frames(data: bytes) -> list[bytes] | None:
-    """*data* cut into whole MAVLink 1/2 frames by their length fields; None if it is not exactly that."""
-    out, i, n = [], 0, len(data)
-    while i < n:
-        magic = data[i]
-        if magic == 0xFD and i + 3 <= n:
-            size = 12 + data[i + 1] + (13 if data[i + 2] & 0x01 else 0)
-        elif magic == 0xFE and i + 2 <= n:
-            size = 8 + data[i + 1]
-        else:
-            return None
-        if i + size > n:
-            return None
-        out.append(data[i:i + size])
-        i += size
-    return out
-
-
 def _corrupt_chunk(chunk: Chunk, rng: Any) -> Chunk:
     return Chunk(flip_bit(chunk.data, rng), chunk.rx_time_s, chunk.datagram, chunk.peer)
 
@@ -302,6 +289,7 @@ class MockVehicle:
         self._anchor_wall = 0.0
         self._anchor_us = 0
         self._datagrams = 0
+        self._watchdog: asyncio.TimerHandle | None = None
 
     # ------------------------------------------------------------------ public state
     @property
@@ -414,6 +402,9 @@ class MockVehicle:
         self._task = asyncio.get_running_loop().create_task(self._run(), name="sitl_mock simulation")
 
     async def stop(self) -> None:
+        if self._watchdog is not None:
+            self._watchdog.cancel()
+            self._watchdog = None
         task, self._task = self._task, None
         if task is not None:
             task.cancel()
@@ -452,9 +443,9 @@ class MockVehicle:
             streams = link.streams
             if t >= streams.next_due_us:
                 for msg_id in streams.due(t):
-                    msg = pers.build(link, msg_id, t)
-                    if msg is not None:
-                        link.send(msg)
+                    frame = pers.stream_frame(link, msg_id, t)
+                    if frame is not None:
+                        link.send_frame(frame)
 
     def _advance(self, limit_us: float, grant_us: int | None = None) -> None:
         """Up to ``max_batch_steps`` steps, not past *limit_us*, stopping early at a clock sleeper;
@@ -472,7 +463,12 @@ class MockVehicle:
         if grant_us is not None and self._t_us + dt > grant_us and self._marker_for != grant_us:
             self._queue_markers()
             self._marker_for = grant_us
-        self._datagrams += max((link.flush() for link in self.links), default=0)
+        most = 0
+        for link in self.links:
+            sent = link.flush()
+            if sent > most:
+                most = sent
+        self._datagrams += most
 
     async def _yield(self) -> None:
         """Let the event loop run once per datagram just sent (at least once): asyncio's UDP
@@ -486,16 +482,33 @@ class MockVehicle:
         self._anchor_wall = time.monotonic()
         self._anchor_us = self._t_us
 
-    async def _wait_grant(self, timeout_s: float | None) -> None:
+    async def _wait_grant(self, timeout_s: float | None = None) -> None:
+        """Wait for a grant, at most *timeout_s*; any wake-up may be early: the caller re-checks."""
         ev = self._grant_event
         assert ev is not None
         ev.clear()
         if timeout_s is None:
             await ev.wait()
             return
-        with contextlib.suppress(TimeoutError):
-            async with asyncio.timeout(timeout_s):
-                await ev.wait()
+        timer = asyncio.get_running_loop().call_later(timeout_s, ev.set)
+        try:
+            await ev.wait()
+        finally:
+            timer.cancel()
+
+    def _arm_watchdog(self, delay_s: float) -> None:
+        """Wake the loop *delay_s* from now unless a wake-up is already pending. While engaged the
+        loop waits for grants with this instead of a timeout per frame (creating and cancelling
+        one per 4 ms frame was a visible share of the frame): at most one timer per
+        ``lockstep_timeout_wall_s``, and the stall is still detected exactly that long after the
+        last grant (an early wake-up re-arms for the time that is left)."""
+        if self._watchdog is None:
+            self._watchdog = asyncio.get_running_loop().call_later(delay_s, self._on_watchdog)
+
+    def _on_watchdog(self) -> None:
+        self._watchdog = None
+        if self._grant_event is not None:
+            self._grant_event.set()
 
     async def _run(self) -> None:
         tcfg = self.config.time
@@ -508,14 +521,20 @@ class MockVehicle:
                 assert grant is not None
                 if self._t_us + dt <= grant:
                     self._advance(grant, grant)
-                    await self._yield()
+                    if self._marker_for != grant:
+                        await self._yield()
+                    else:
+                        # The marker is out and the loop now waits for the controller, which
+                        # serves the sockets as well as the yields would: skip them.
+                        self._datagrams = 0
                     continue
                 if self._marker_for != grant:
                     self._send_markers()
                     self._marker_for = grant
                 remaining = tcfg.lockstep_timeout_wall_s - (time.monotonic() - self._grant_wall)
                 if remaining > 0:
-                    await self._wait_grant(remaining)
+                    self._arm_watchdog(remaining)
+                    await self._wait_grant()
                     continue
                 self._engaged = False
                 self.stats.lockstep_stalls += 1
@@ -549,9 +568,8 @@ class MockVehicle:
         self._grant_event.set()
 
     def _queue_markers(self) -> None:
-        epoch = self.config.time.epoch_unix_us
         for link in self.links:
-            link.queue_marker(tm.system_time(link.mav, self._t_us, epoch))
+            link.queue_marker(self._t_us)
 
     def _send_markers(self) -> None:
         self._queue_markers()

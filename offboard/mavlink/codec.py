@@ -3,17 +3,132 @@
 MAVLink 2 is used for everything sent (the v2 dialect module always packs v2 frames); MAVLink 1
 and 2 frames are both decoded. Frames that fail (bad CRC, bad length, unknown id) are counted per
 reason and dropped — never raised to the caller.
+
+**Speed.** pymavlink computes the frame CRC in a pure-Python byte loop unless the optional
+``fastcrc`` package is installed, and its ``pack()`` builds a header object and several buffers per
+message; at the mock's 1000 messages per simulated second that dominated a lockstep frame. So
+:meth:`MavCodec.encode` packs unsigned frames itself from the dialect's own tables (struct format,
+wire field order, CRC_EXTRA) with the CRC from :func:`x25crc` (C speed through
+``binascii.crc_hqx``), byte for byte what ``msg.pack()`` produces (unlike ``pack()`` it leaves the message object
+untouched: nothing here reads a sent message's buffer); :meth:`MavCodec.packer` goes one step
+further for hot telemetry and packs straight from field values, with no message object at all.
+:meth:`MavCodec.decode` cuts a buffer of whole, unsigned, known, CRC-valid frames itself and builds
+the same message objects pymavlink's ``decode()`` does, skipping its byte-by-byte parser state
+machine; anything else (garbage, partial or signed frames, bad CRCs, unknown ids) goes to pymavlink
+as before, so errors are counted with the same reasons. Signed links keep pymavlink's path.
 """
 
 from __future__ import annotations
 
 import collections
+import operator
+from binascii import crc_hqx
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 MAVLinkMessage = mavlink.MAVLink_message
+
+#: Each byte with its bits reversed: MAVLink's CRC-16/MCRF4XX is the bit-reflected form of the
+#: CCITT CRC that ``binascii.crc_hqx`` computes in C, so reflecting the input bytes, the initial
+#: value and the result turns one into the other.
+_REV8 = bytes(int(f"{i:08b}"[::-1], 2) for i in range(256))
+
+
+def _rev16(v: int) -> int:
+    return _REV8[v & 0xFF] << 8 | _REV8[v >> 8]
+
+
+def x25crc(data: bytes, crc_extra: int) -> int:
+    """MAVLink's frame checksum (CRC-16/MCRF4XX, init 0xFFFF) of *data* followed by *crc_extra*."""
+    c = crc_hqx(data.translate(_REV8), 0xFFFF)
+    return _rev16(crc_hqx(_REV8[crc_extra:crc_extra + 1], c))
+
+
+class _Layout:
+    """One message type's wire layout, taken from pymavlink's generated class."""
+
+    __slots__ = ("arrays", "crc_extra", "crc_extra_rev", "declared", "fields", "id_bytes", "in_order", "msg_id",
+                 "order", "struct")
+
+    def __init__(self, cls: type) -> None:
+        self.msg_id: int = cls.id
+        self.crc_extra: int = cls.crc_extra
+        self.crc_extra_rev = _REV8[cls.crc_extra:cls.crc_extra + 1]
+        self.id_bytes = self.msg_id.to_bytes(3, "little")
+        self.struct = cls.unpacker
+        decl = list(cls.fieldnames)
+        #: Wire order: pymavlink's ordered_fieldnames; arrays other than char[] are flattened.
+        wire = list(cls.ordered_fieldnames)
+        types = dict(zip(decl, cls.fieldtypes, strict=True))
+        # A message object keeps a char[] field's bytes as ``_<name>_raw`` (the attribute is text).
+        attrs = [f"_{n}_raw" if types[n] == "char" else n for n in wire]
+        self.fields = _tuple_getter(operator.attrgetter, attrs)
+        wire_index = [decl.index(n) for n in wire]
+        self.order = _tuple_getter(operator.itemgetter, wire_index)
+        #: Declaration order is wire order (no field needs moving).
+        self.in_order = wire_index == sorted(wire_index)
+        lengths = dict(zip(wire, cls.array_lengths, strict=True))  # array_lengths is in wire order
+        #: (wire position, length) of the numeric arrays, last first so that splicing keeps positions.
+        self.arrays = [(i, lengths[n]) for i, n in enumerate(wire) if lengths[n] and types[n] != "char"][::-1]
+        # Decoding: unpacked wire items → constructor arguments in declaration order (pymavlink's
+        # decode(): numeric arrays as lists, strings cut at their first trailing NUL).
+        items = list(cls.lengths)  # struct items per wire field
+        starts = [sum(items[:k]) for k in range(len(items))]
+        plan = [(starts[cls.orders[i]], items[cls.orders[i]], types[n] == "char") for i, n in enumerate(decl)]
+        if all(count == 1 and not is_char for _, count, is_char in plan):
+            self.declared = _tuple_getter(operator.itemgetter, [start for start, _, _ in plan])
+        else:
+            def declared(t: tuple[Any, ...]) -> list[Any]:
+                return [t[s].rstrip(b"\x00") if is_char else (t[s] if count == 1 else list(t[s:s + count]))
+                        for s, count, is_char in plan]
+            self.declared = declared
+
+    def payload(self, wire_values: tuple[Any, ...]) -> bytes:
+        if self.arrays:
+            flat = list(wire_values)
+            for i, n in self.arrays:
+                flat[i:i + 1] = flat[i][:n]
+            return self.struct.pack(*flat)  # type: ignore[no-any-return]
+        return self.struct.pack(*wire_values)  # type: ignore[no-any-return]
+
+
+def _tuple_getter(kind: Callable[..., Callable[[Any], Any]], keys: list[Any]) -> Callable[[Any], tuple[Any, ...]]:
+    """``operator.attrgetter`` / ``itemgetter`` of *keys* that returns a tuple for one key too."""
+    get = kind(*keys)
+    if len(keys) > 1:
+        return get
+    return lambda obj: (get(obj),)
+
+
+_LAYOUTS: dict[type, _Layout] = {}
+
+
+def split_frames(data: bytes) -> list[bytes] | None:
+    """*data* cut into whole MAVLink 1/2 frames by their length fields; None if it is not exactly that."""
+    out, i, n = [], 0, len(data)
+    while i < n:
+        magic = data[i]
+        if magic == 0xFD and i + 3 <= n:
+            size = 12 + data[i + 1] + (13 if data[i + 2] & 0x01 else 0)
+        elif magic == 0xFE and i + 2 <= n:
+            size = 8 + data[i + 1]
+        else:
+            return None
+        if i + size > n:
+            return None
+        out.append(data[i:i + size])
+        i += size
+    return out
+
+
+def _layout(cls: type) -> _Layout:
+    lay = _LAYOUTS.get(cls)
+    if lay is None:
+        lay = _LAYOUTS[cls] = _Layout(cls)
+    return lay
 
 
 @dataclass
@@ -41,13 +156,96 @@ class MavCodec:
 
     def encode(self, msg: MAVLinkMessage) -> bytes:
         """Pack *msg* as a MAVLink 2 frame with this link's sequence number (and signature)."""
-        frame = bytes(msg.pack(self.mav))
-        self.mav.seq = (self.mav.seq + 1) % 256  # pack() itself does not advance the sequence
-        self.mav.total_packets_sent += 1
-        return frame
+        mav = self.mav
+        if mav.signing.sign_outgoing:
+            frame = bytes(msg.pack(mav))
+            mav.seq = (mav.seq + 1) % 256  # pack() itself does not advance the sequence
+            mav.total_packets_sent += 1
+            return frame
+        lay = _layout(type(msg))
+        return self._frame(lay, lay.payload(lay.fields(msg)))
+
+    def packer(self, name: str) -> Callable[..., bytes]:
+        """A function that takes the arguments of ``mav.<name>_encode(...)`` (*name* lower case,
+        e.g. ``"attitude"``) and returns the frame :meth:`encode` would, without building the
+        message object: for telemetry sent a thousand times a second."""
+        factory = getattr(self.mav, f"{name}_encode")
+        lay = _layout(getattr(mavlink, f"MAVLink_{name}_message"))
+        n_args = factory.__code__.co_argcount - 1
+        defaults = factory.__defaults__ or ()
+
+        mav, frame, struct_pack = self.mav, self._frame, lay.struct.pack
+        to_wire = None if lay.in_order else lay.order
+        flatten = lay.payload if lay.arrays else None
+
+        def pack(*args: Any) -> bytes:
+            if mav.signing.sign_outgoing:
+                return self.encode(factory(*args))
+            if len(args) < n_args:  # trailing extension fields left at their defaults
+                args += defaults[len(args) - n_args:]
+            if to_wire is not None:
+                args = to_wire(args)
+            return frame(lay, struct_pack(*args) if flatten is None else flatten(args))
+
+        return pack
+
+    def _frame(self, lay: _Layout, payload: bytes) -> bytes:
+        # MAVLink 2 drops the payload's trailing zero bytes (at least one byte stays), as pack() does.
+        payload = payload.rstrip(b"\x00") or payload[:1]
+        mav = self.mav
+        seq = mav.seq
+        mav.seq = (seq + 1) % 256
+        mav.total_packets_sent += 1
+        body = bytes((len(payload), 0, 0, seq, mav.srcSystem, mav.srcComponent)) + lay.id_bytes + payload
+        c = crc_hqx(body.translate(_REV8), 0xFFFF)
+        c = crc_hqx(lay.crc_extra_rev, c)  # then the reversed CRC_EXTRA byte, as x25crc() does
+        return b"\xfd" + body + bytes((_REV8[c >> 8], _REV8[c & 0xFF]))
 
     def decode(self, data: bytes, datagram: bool = False) -> list[MAVLinkMessage]:
         """Decode every frame in *data*. For a UDP *datagram*, a partial frame at its end is dropped."""
+        mav = self.mav
+        if not mav.buf_len() and mav.signing.secret_key is None:
+            frames = split_frames(data)
+            if frames is not None:
+                out = [self._decode_frame(f) for f in frames]
+                if None not in out:
+                    self.stats.frames_ok += len(out)
+                    mav.total_bytes_received += len(data)
+                    mav.total_packets_received += len(out)
+                    return out  # type: ignore[return-value]
+        return self._decode_slow(data, datagram)
+
+    def _decode_frame(self, frame: bytes) -> MAVLinkMessage | None:
+        """pymavlink's ``MAVLink.decode`` for a well-formed unsigned frame of a known message (the
+        same message object, fields and header); None for anything else, which the caller then
+        leaves to pymavlink so that errors are reported exactly as before."""
+        if frame[0] == 0xFD:
+            if frame[2]:
+                return None  # signed, or incompatibility flags we do not know
+            header_len, msg_id = 10, frame[7] | frame[8] << 8 | frame[9] << 16
+        else:
+            header_len, msg_id = 6, frame[5]
+        cls = mavlink.mavlink_map.get(msg_id)
+        if cls is None:
+            return None
+        lay = _layout(cls)
+        if x25crc(frame[1:-2], lay.crc_extra) != frame[-2] | frame[-1] << 8:
+            return None
+        size = lay.struct.size
+        payload = frame[header_len:-2]
+        payload = payload + bytes(size - len(payload)) if len(payload) < size else payload[:size]
+        msg = cls(*lay.declared(lay.struct.unpack(payload)))
+        msg._signed = False
+        msg._msgbuf = bytearray(frame)
+        msg._payload = msg._msgbuf[6:-2]  # sic: pymavlink's decode() slices from 6 for v1 and v2
+        msg._crc = frame[-2] | frame[-1] << 8
+        if header_len == 10:
+            msg._header = mavlink.MAVLink_header(msg_id, 0, frame[3], frame[1], frame[4], frame[5], frame[6])
+        else:
+            msg._header = mavlink.MAVLink_header(msg_id, 0, 0, frame[1], frame[2], frame[3], frame[4])
+        return msg
+
+    def _decode_slow(self, data: bytes, datagram: bool) -> list[MAVLinkMessage]:
         try:
             msgs = self.mav.parse_buffer(data) or []
         except Exception as exc:
