@@ -41,6 +41,17 @@ def bounds(*, gt: float | None = None, ge: float | None = None, lt: float | None
     return {k: v for k, v in (("gt", gt), ("ge", ge), ("lt", lt), ("le", le)) if v is not None}
 
 
+def config_file(folder: str, name_or_path: str, what: str) -> Path:
+    """Resolve a name under ``config/<folder>/`` (``quad-x`` → ``config/vehicles/quad-x.yaml``) or a path."""
+    if name_or_path.endswith((".yaml", ".yml")) or "/" in name_or_path:
+        return Path(name_or_path)
+    path = CONFIG_DIR / folder / f"{name_or_path}.yaml"
+    if not path.exists():
+        known = sorted(p.stem for p in (CONFIG_DIR / folder).glob("*.yaml"))
+        raise ConfigError(f"{what} {name_or_path!r}: no file {path} (known: {', '.join(known)})")
+    return path
+
+
 def read_yaml(path: str | Path) -> dict[str, Any]:
     """Read a YAML mapping from *path*; a missing file, bad syntax or a non-mapping is a ConfigError."""
     p = Path(path)

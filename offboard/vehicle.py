@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from offboard.conf import CONFIG_DIR, ConfigError, bounds
+from offboard.conf import bounds, config_file
 
 
 @dataclass(frozen=True, slots=True)
@@ -113,10 +113,4 @@ class VehicleParams:
 
 def vehicle_file(name_or_path: str) -> Path:
     """Resolve a vehicle name (``paper-quad``) or a path to its YAML file."""
-    if name_or_path.endswith((".yaml", ".yml")) or "/" in name_or_path:
-        return Path(name_or_path)
-    path = CONFIG_DIR / "vehicles" / f"{name_or_path}.yaml"
-    if not path.exists():
-        known = sorted(p.stem for p in (CONFIG_DIR / "vehicles").glob("*.yaml"))
-        raise ConfigError(f"vehicle {name_or_path!r}: no file {path} (known vehicles: {', '.join(known)})")
-    return path
+    return config_file("vehicles", name_or_path, "vehicle")

@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Literal
 
 from offboard import frames
-from offboard.conf import CONFIG_DIR, ConfigError, Layers, bounds, build
+from offboard.conf import Layers, bounds, build, config_file
 from offboard.control.types import Reference, Vec3, wrap_pi
 
 
@@ -111,13 +111,7 @@ class Mission:
 
 
 def mission_file(name_or_path: str) -> Path:
-    if name_or_path.endswith((".yaml", ".yml")) or "/" in name_or_path:
-        return Path(name_or_path)
-    path = CONFIG_DIR / "missions" / f"{name_or_path}.yaml"
-    if not path.exists():
-        known = sorted(p.stem for p in (CONFIG_DIR / "missions").glob("*.yaml"))
-        raise ConfigError(f"mission {name_or_path!r}: no file {path} (known: {', '.join(known)})")
-    return path
+    return config_file("missions", name_or_path, "mission")
 
 
 def load_mission(name_or_path: str, sets: list[str] | tuple[str, ...] = ()) -> Mission:
