@@ -162,3 +162,13 @@ async def test_geofence_breach_hands_over_to_hold() -> None:
     assert any("hand-over to AUTO.LOITER confirmed" in e for _, e in res.events)
     z = run.result.record.rows["z_m"]
     assert max(z) < 7.5  # stopped on the way up to 10 m, soon after crossing 6 m
+
+
+@pytest.mark.parametrize("rate_hz", [250.0, 500.0])
+async def test_fast_loop_rates(rate_hz: float) -> None:
+    run = await run_demo("px4", sets=[f"offboard.daemon.rate_hz={rate_hz}", "mission=hover-3m"])
+    m = run.metrics
+    assert m["ok"] and m["landed"] and m["disarmed"]
+    assert m["loop_rate_hz"] == pytest.approx(rate_hz, rel=0.01)
+    assert m["rms_position_error_m"] <= 0.03
+    assert m["max_commanded_tilt_rad"] <= TILT_LIMIT + 1e-9
