@@ -143,7 +143,8 @@ class OffboardDaemon:
         self._law_stop: str | None = None
         self._external = False
         self._last_tick_wall: float | None = None
-        self._vclock = ManualClock()
+        #: Vehicle time (its telemetry and lockstep markers) as a clock that code can sleep on.
+        self.vehicle_clock = ManualClock()
         self._takeoff_ref: Reference | None = None
         self._t_tick = -math.inf
         #: Set once the link's socket is open (an in-process lockstep vehicle may start after it).
@@ -179,7 +180,7 @@ class OffboardDaemon:
                 self.modes.append(mode)
                 self.event(f"mode {mode}{' (armed)' if self.assembler.armed else ''}")
         elif what == "marker" or (what in ("attitude", "position") and not self.lockstep):
-            self._vclock.advance(self.vehicle_time_s)
+            self.vehicle_clock.advance(self.vehicle_time_s)
             self._frame.set()
         if msg.get_type() == "STATUSTEXT":
             text = msg.text if isinstance(msg.text, str) else msg.text.decode(errors="replace")
@@ -256,8 +257,9 @@ class OffboardDaemon:
         await self._request_streams()
         await self._wait_estimate()
         self.phase = "preroll"
-        t_preroll = self.vehicle_time_s
-        await self._until(lambda: self.vehicle_time_s - t_preroll >= self.cfg.stream_preroll_s, math.inf)
+        # The vehicle's clock (offboard.clock.ManualClock, advanced by its timestamps): the pre-roll
+        # counts vehicle time, in lockstep as on a real link.
+        await self.vehicle_clock.sleep_until(self.vehicle_time_s + self.cfg.stream_preroll_s)
         self.phase = "arming"
         if self.kind == "ardupilot":
             current = await self.link.param_get("GUID_OPTIONS")
