@@ -4,9 +4,14 @@
     sitl-mock --personality ardupilot           # ArduCopter: TCP server 127.0.0.1:5760
     sitl-mock --lockstep --set px4.params.COM_OBL_RC_ACT=5
     sitl-mock --scenario my-mock.yaml --set wind_ned_m_s=[2,0,0] --speedup 5
+    sitl-mock --record mock.mcap --set record.truth_rate_hz=100
 
 Prints one line per mode, arming, failsafe or lockstep change (simulated time first). Exit status 0
-on Ctrl-C / SIGTERM, 2 on a configuration error, 1 if the simulation failed.
+on Ctrl-C / SIGTERM, 2 on a configuration error (or a recording file that cannot be created), 1 if
+the simulation failed. ``--record FILE.mcap`` writes the links, the events and the ground truth on
+the simulated clock (:mod:`sitl_mock.recording`); Ctrl-C / SIGTERM stop the vehicle and then
+finalize the file (summary and indexes); even a hard kill leaves it readable up to about the last
+second (the open chunk is closed at least once per wall second, also while the mock is idle).
 """
 
 from __future__ import annotations
@@ -17,10 +22,12 @@ import contextlib
 import signal
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
-from offboard.conf import ConfigError
+from offboard.conf import ConfigError, to_plain
 from offboard.mavlink.url import UrlError
+from offboard.recording.writer import Recorder
 from sitl_mock.config import PERSONALITIES, MockConfig, load_mock_config
 from sitl_mock.vehicle import MockEvent, MockVehicle
 
@@ -40,6 +47,8 @@ def build_parser() -> argparse.ArgumentParser:
     timing = ap.add_mutually_exclusive_group()
     timing.add_argument("--speedup", type=float, help="simulated seconds per wall second (1e9: as fast as possible)")
     timing.add_argument("--lockstep", action="store_true", help="advance only as SYSTEM_TIME grants arrive")
+    ap.add_argument("--record", metavar="FILE.mcap",
+                    help="record links, events and ground truth to MCAP on the simulated clock")
     return ap
 
 
@@ -64,13 +73,47 @@ def print_event(ev: MockEvent) -> None:
         print(f"{ev.t_s:10.3f}  {ev.kind:9s} {ev.detail}", flush=True)
 
 
-async def run(cfg: MockConfig) -> int:
+#: Wall seconds between flushes of an idle recording (a busy one closes its chunks by itself).
+RECORD_FLUSH_S = 1.0
+
+
+async def _flush_periodically(rec: Recorder) -> None:
+    while True:
+        await asyncio.sleep(RECORD_FLUSH_S)
+        rec.flush()
+
+
+async def run(cfg: MockConfig, record: str | Path | None = None) -> int:
+    """Run the vehicle until SIGINT / SIGTERM; with *record*, into that MCAP file (closed on exit)."""
+    if record is None:
+        return await _run(cfg, None)
+    try:
+        rec = Recorder(record, config=to_plain(cfg), flush_interval_s=RECORD_FLUSH_S,
+                       metadata={"source": "sitl-mock", "personality": cfg.personality, "vehicle": cfg.plant.name,
+                                 "time_base": "simulated seconds since boot"})
+    except OSError as exc:
+        print(f"sitl-mock: cannot record to {record}: {exc.strerror or exc}", file=sys.stderr)
+        return 2
+    with rec:
+        flusher = asyncio.ensure_future(_flush_periodically(rec))
+        try:
+            code = await _run(cfg, rec)
+        finally:
+            flusher.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await flusher
+    counts = sum(rec.counts.values())
+    print(f"sitl-mock: recorded {counts} messages to {rec.path}", flush=True)
+    return code
+
+
+async def _run(cfg: MockConfig, rec: Recorder | None) -> int:
     loop = asyncio.get_running_loop()
     stop = asyncio.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         with contextlib.suppress(NotImplementedError, RuntimeError):
             loop.add_signal_handler(sig, stop.set)
-    veh = MockVehicle(cfg, on_event=print_event)
+    veh = MockVehicle(cfg, on_event=print_event, recorder=rec)
     try:
         await veh.start()
     except (ConnectionError, UrlError) as exc:
@@ -80,7 +123,9 @@ async def run(cfg: MockConfig) -> int:
     where = ", ".join(f"{k} {v}" for k, v in (("udp listen", link.udp_listen), ("udp send", link.udp_send),
                                                ("tcp", link.tcp)) if v)
     timing = "lockstep" if cfg.time.lockstep else f"speedup {cfg.time.speedup:g}"
-    print(f"sitl-mock: {cfg.personality} {cfg.plant.name} sysid {link.system_id}; {where}; {timing}", flush=True)
+    recording = f"; recording to {rec.path}" if rec is not None else ""
+    print(f"sitl-mock: {cfg.personality} {cfg.plant.name} sysid {link.system_id}; {where}; {timing}{recording}",
+          flush=True)
     sim = asyncio.ensure_future(veh.run_forever())
     stopper = asyncio.ensure_future(stop.wait())
     try:
@@ -104,7 +149,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"sitl-mock: {exc}", file=sys.stderr)
         return 2
     try:
-        return asyncio.run(run(cfg))
+        return asyncio.run(run(cfg, args.record))
     except KeyboardInterrupt:  # a second Ctrl-C during shutdown
         return 0
 

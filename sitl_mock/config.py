@@ -244,6 +244,15 @@ class GuidanceConfig:
 
 
 @dataclass(frozen=True, slots=True)
+class RecordConfig:
+    """What the mock writes when it records (``sitl-mock --record FILE.mcap``, :mod:`sitl_mock.recording`)."""
+
+    #: Rate of the ground-truth samples (``/truth/state``, the pose, ``/truth/disturbance``) on the
+    #: simulated clock, Hz; taken at the first physics step at or after each multiple of 1/rate (0: none).
+    truth_rate_hz: float = field(metadata=bounds(ge=0))
+
+
+@dataclass(frozen=True, slots=True)
 class MockConfig:
     personality: Personality
     #: Vehicle name (``config/vehicles/NAME.yaml``) or path; loaded into ``plant``.
@@ -261,6 +270,7 @@ class MockConfig:
     time: TimeConfig
     faults: FaultsConfig
     guidance: GuidanceConfig
+    record: RecordConfig
     plant: VehicleParams
     position_control: ControllerConfig
     #: The personality's own section; only the active personality's file is loaded.

@@ -81,6 +81,8 @@ LAND_VZ_MAX_M_S = 0.25  #: LNDMC_Z_VEL_MAX
 LAND_VXY_MAX_M_S = 1.5  #: LNDMC_XY_VEL_MAX
 LAND_ROT_MAX_RAD_S = math.radians(20.0)  #: LNDMC_ROT_MAX (roll/pitch rate norm)
 MPC_THR_MIN = 0.12  #: PX4 default minimum collective thrust in auto modes
+_LAND_VXY2 = LAND_VXY_MAX_M_S * LAND_VXY_MAX_M_S
+_LAND_ROT2 = LAND_ROT_MAX_RAD_S * LAND_ROT_MAX_RAD_S
 
 
 class NonFiniteCommandError(ValueError):
@@ -299,6 +301,16 @@ class Multirotor:
         return self._touchdown_m_s
 
     @property
+    def applied_disturbance(self) -> tuple[float, float, float, float, float, float]:
+        """The disturbance channels (x, y, z ENU m/s²; roll, pitch, yaw FLU rad/s²) that acted
+        during the last step — evaluated at that step's start time with that step's noise, exactly
+        as :meth:`step` did; zeros before the first step or without disturbances."""
+        if self._dist is None or self._step == 0:
+            return (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        v = self._dist.at(self._t0_s + (self._step - 1) * self.dt_s)
+        return (v[0], v[1], v[2], v[3], v[4], v[5])
+
+    @property
     def rate_integral(self) -> Vec3:
         return self._rate.integral
 
@@ -349,11 +361,13 @@ class Multirotor:
 
         # --- rate loop + mixer (PX4 mc_rate_control + control_allocator, airmode off)
         rate = self._rate
-        tr, tp, ty = rate.update((wx, wy, wz), rates_sp_frd_rad_s, self._alpha, h, self._landed or on_ground)
-        (u1, u2, u3, u4), sat = mix_quad_x(tr, tp, ty, thr)
+        torque = self._torque_sp = rate.update((wx, wy, wz), rates_sp_frd_rad_s, self._alpha, h,
+                                               self._landed or on_ground)
+        tr, tp, ty = torque
+        cmd, sat = mix_quad_x(tr, tp, ty, thr)
         rate.set_saturation(sat)
-        self._torque_sp = (tr, tp, ty)
-        self._motor_cmd = (u1, u2, u3, u4)
+        self._motor_cmd = cmd
+        u1, u2, u3, u4 = cmd
 
         # --- motors: ω_cmd = ω_max √(f u² + (1 − f) u), exact first-order lag
         c1 = w_max * math.sqrt(u1 * (f * u1 + f1))
@@ -441,15 +455,20 @@ class Multirotor:
             self._settle()
             self._alpha = ZERO3
             self._acc = ZERO3
-        self._update_land_detector(thr, self._on_ground, low_thr, land_time, h)
+            self._update_land_detector(thr, True, low_thr, land_time, h)
+        elif (thr <= low_thr and abs(vz) < LAND_VZ_MAX_M_S and vx * vx + vy * vy < _LAND_VXY2
+              and wx * wx + wy * wy < _LAND_ROT2):
+            self._update_land_detector(thr, True, low_thr, land_time, h)  # the land conditions hold
+        else:  # the in-air case of _update_land_detector, inline (the common one)
+            self._land_s = 0.0
+            self._landed = False
 
     def _update_land_detector(self, thr: float, on_ground: bool, low_thr: float, land_time: float,
                               h: float) -> None:
         if not on_ground:
             x = self._x
-            if not (thr <= low_thr and abs(x[5]) < LAND_VZ_MAX_M_S
-                    and x[3] * x[3] + x[4] * x[4] < LAND_VXY_MAX_M_S * LAND_VXY_MAX_M_S
-                    and x[10] * x[10] + x[11] * x[11] < LAND_ROT_MAX_RAD_S * LAND_ROT_MAX_RAD_S):
+            if not (thr <= low_thr and abs(x[5]) < LAND_VZ_MAX_M_S and x[3] * x[3] + x[4] * x[4] < _LAND_VXY2
+                    and x[10] * x[10] + x[11] * x[11] < _LAND_ROT2):
                 self._land_s = 0.0
                 self._landed = False
                 return

@@ -101,6 +101,10 @@ class Px4(Autopilot):
             kind = mavlink.MAV_PARAM_TYPE_INT32 if isinstance(value, int) else mavlink.MAV_PARAM_TYPE_REAL32
             self.add_param(name, kind, value)
         self.params["MPC_THR_HOVER"].on_set = lambda v: self.guidance.set_hover_throttle(float(v))
+        # Parameters read every physics step, cached in the units used (refreshed on PARAM_SET).
+        for name in ("COM_OF_LOSS_T", "COM_DISARM_LAND", "COM_DISARM_PRFLT"):
+            self.params[name].on_set = lambda v: self._cache_params()
+        self._cache_params()
         #: User intention (what was last commanded) and the nav state actually flown (may be a failsafe).
         self.user_mode = "AUTO.LOITER"
         self.nav_mode = "AUTO.LOITER"
@@ -138,10 +142,17 @@ class Px4(Autopilot):
     def armable(self) -> bool:
         return self._mode_can_run(self.user_mode)
 
+    def _cache_params(self) -> None:
+        self._of_loss_us = float(self.param("COM_OF_LOSS_T")) * 1e6
+        #: (limit > 0, limit in µs) of COM_DISARM_LAND and COM_DISARM_PRFLT.
+        land, prflt = float(self.param("COM_DISARM_LAND")), float(self.param("COM_DISARM_PRFLT"))
+        self._disarm_land = (land > 0, round(land * 1e6))
+        self._disarm_prflt = (prflt > 0, round(prflt * 1e6))
+
     def stream_live(self) -> bool:
         """offboardCheck.cpp: the newest setpoint is younger than COM_OF_LOSS_T."""
         t = self.setpoint_t_us
-        return t is not None and self.veh.t_us - t < float(self.param("COM_OF_LOSS_T")) * 1e6
+        return t is not None and self.veh.t_us - t < self._of_loss_us
 
     def _mode_can_run(self, mode: str) -> bool:
         if mode == "OFFBOARD":
@@ -396,8 +407,8 @@ class Px4(Autopilot):
             self._landed_us = 0
             return
         self._landed_us += self.veh.dt_us
-        limit = float(self.param("COM_DISARM_LAND" if self._taken_off else "COM_DISARM_PRFLT"))
-        if limit > 0 and self._landed_us >= round(limit * 1e6):
+        enabled, limit_us = self._disarm_land if self._taken_off else self._disarm_prflt
+        if enabled and self._landed_us >= limit_us:
             self._disarm("landing" if self._taken_off else "auto preflight disarming")
 
     def _offboard_lost(self) -> None:

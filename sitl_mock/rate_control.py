@@ -76,25 +76,49 @@ class RateControl:
     def update(self, rate_frd_rad_s: Vec3, rate_sp_frd_rad_s: Vec3, angular_accel_frd_rad_s2: Vec3,
                dt_s: float, landed: bool) -> Vec3:
         """One controller step; returns the normalized torque (roll, pitch, yaw), each in [−1, 1]."""
-        p, i, d, ff, lim, integ = self.p, self.i, self.d, self.ff, self.int_lim, self._int
-        out = [0.0, 0.0, 0.0]
-        for k in range(3):
-            sp = rate_sp_frd_rad_s[k]
-            e = sp - rate_frd_rad_s[k]
-            tq = p[k] * e + integ[k] - d[k] * angular_accel_frd_rad_s2[k] + ff[k] * sp
-            out[k] = -1.0 if tq < -1.0 else (1.0 if tq > 1.0 else tq)
-            if not landed:
-                s = self._sat[k]
-                if s > 0 and e > 0.0:  # do not wind further into a positive saturation
-                    e = 0.0
-                elif s < 0 and e < 0.0:
-                    e = 0.0
-                fade = e / _I_FADE_RAD_S
-                fade = 1.0 - fade * fade
-                if fade > 0.0:
-                    v = integ[k] + fade * i[k] * e * dt_s
-                    integ[k] = -lim[k] if v < -lim[k] else (lim[k] if v > lim[k] else v)
-        return (out[0], out[1], out[2])
+        # The three axes written out (the same operations, in the same order, as one loop over
+        # them): this runs every physics step, and the loop's indexing was a third of its cost.
+        p0, p1, p2 = self.p
+        d0, d1, d2 = self.d
+        f0, f1, f2 = self.ff
+        w0, w1, w2 = rate_frd_rad_s
+        s0, s1, s2 = rate_sp_frd_rad_s
+        a0, a1, a2 = angular_accel_frd_rad_s2
+        integ = self._int
+        g0, g1, g2 = integ
+        e0, e1, e2 = s0 - w0, s1 - w1, s2 - w2
+        t0 = p0 * e0 + g0 - d0 * a0 + f0 * s0
+        t1 = p1 * e1 + g1 - d1 * a1 + f1 * s1
+        t2 = p2 * e2 + g2 - d2 * a2 + f2 * s2
+        if not landed:
+            i0, i1, i2 = self.i
+            l0, l1, l2 = self.int_lim
+            sat0, sat1, sat2 = self._sat
+            # Do not wind further into a saturation the mixer reported.
+            if (sat0 > 0 and e0 > 0.0) or (sat0 < 0 and e0 < 0.0):
+                e0 = 0.0
+            if (sat1 > 0 and e1 > 0.0) or (sat1 < 0 and e1 < 0.0):
+                e1 = 0.0
+            if (sat2 > 0 and e2 > 0.0) or (sat2 < 0 and e2 < 0.0):
+                e2 = 0.0
+            fade = e0 / _I_FADE_RAD_S
+            fade = 1.0 - fade * fade
+            if fade > 0.0:
+                v = g0 + fade * i0 * e0 * dt_s
+                integ[0] = -l0 if v < -l0 else (l0 if v > l0 else v)
+            fade = e1 / _I_FADE_RAD_S
+            fade = 1.0 - fade * fade
+            if fade > 0.0:
+                v = g1 + fade * i1 * e1 * dt_s
+                integ[1] = -l1 if v < -l1 else (l1 if v > l1 else v)
+            fade = e2 / _I_FADE_RAD_S
+            fade = 1.0 - fade * fade
+            if fade > 0.0:
+                v = g2 + fade * i2 * e2 * dt_s
+                integ[2] = -l2 if v < -l2 else (l2 if v > l2 else v)
+        return (-1.0 if t0 < -1.0 else (1.0 if t0 > 1.0 else t0),
+                -1.0 if t1 < -1.0 else (1.0 if t1 > 1.0 else t1),
+                -1.0 if t2 < -1.0 else (1.0 if t2 > 1.0 else t2))
 
 
 def _desaturation_gain(vec: Motors, u: list[float], u_max: float) -> float:

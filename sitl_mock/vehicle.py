@@ -48,6 +48,10 @@ everything on outbound frames. Lockstep grants (SYSTEM_TIME frames, cut out of t
 markers bypass the faults: they are the clock (a grant delayed on the clock it advances would deadlock it).
 A malformed or unknown frame is counted by the codec and dropped; an exception in a message handler
 is counted (``handler_errors``) and never stops the vehicle.
+
+**Recording.** With ``recorder=`` (an :class:`offboard.recording.Recorder`, the caller's to close)
+the inbound chunks, outbound datagrams, events and the ground truth go to MCAP on the simulated
+clock (:mod:`sitl_mock.recording` lists the channels and rates).
 """
 
 from __future__ import annotations
@@ -60,10 +64,10 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from offboard.clock import ManualClock
-from offboard.mavlink.codec import split_frames
+from offboard.mavlink.codec import split_frames, x25crc
 from offboard.mavlink.connection import MavConnection
 from offboard.mavlink.transport import Chunk, UdpTransport
 from sitl_mock import telemetry as tm
@@ -74,6 +78,10 @@ from sitl_mock.disturbances import DisturbanceSet
 from sitl_mock.faults import FaultInjector, FaultStats, flip_bit
 from sitl_mock.multirotor import Multirotor, MultirotorState, NonFiniteCommandError
 from sitl_mock.px4 import Px4
+from sitl_mock.recording import NEVER_US, MockRecording
+
+if TYPE_CHECKING:
+    from offboard.recording.writer import Recorder
 
 log = logging.getLogger(__name__)
 
@@ -82,6 +90,7 @@ Quat = tuple[float, float, float, float]
 #: Coalesced frames are split into datagrams of at most this many bytes (below a typical MTU).
 MAX_DATAGRAM_BYTES = 1200
 _MSG_ID_SYSTEM_TIME = 2
+_SYSTEM_TIME_CRC_EXTRA = 137  #: pymavlink MAVLink_system_time_message.crc_extra
 
 
 @dataclass(frozen=True, slots=True)
@@ -153,12 +162,54 @@ class Link:
         self.packers = {msg_id: conn.codec.packer(name) for msg_id, name in tm.FAST_STREAMS.items()}
         self._pack_system_time = conn.codec.packer("system_time")
         self.faulty = self.inbound.active or self.inbound_delay.active or self.outbound.active
-        if self.inbound.active:
-            conn.rx_interceptor = self._on_chunk
+        #: Hands a datagram to the transport (recording it first when the vehicle records).
+        self._tx: Callable[[bytes], None] = conn.transport.send
+        # What the reader does with a chunk: [record] → [lockstep: a trailing grant, then the
+        # frame it grants] → [inbound faults] → decode (conn.dispatch, looked up per call: a bench
+        # may wrap it).
+        rx: Callable[[Chunk], None] | None = self._on_chunk if self.inbound.active else None
+        if cfg.time.lockstep:
+            self._rx_lockstep: Callable[[Chunk], None] = rx or self._dispatch
+            rx = self._on_chunk_lockstep
+            self._own_ids = (cfg.link.system_id, cfg.link.component_id)
+            #: The transport's receive queue, to see whether more input waits (None: unknown).
+            self._rx_queue: Any = getattr(conn.transport, "_queue", None)
+        if veh._rec is not None:
+            self._rx_next: Callable[[Chunk], None] = rx or self._dispatch
+            rx = self._on_chunk_recorded
+            self._tx = self._send_recorded
+        conn.rx_interceptor = rx
         conn.tx_interceptor = self.send_frame
         conn.on_message.append(self._on_message)
 
     # -------------------------------------------------------------- inbound
+    def _dispatch(self, chunk: Chunk) -> None:
+        self.conn.dispatch(chunk)
+
+    def _on_chunk_lockstep(self, chunk: Chunk) -> None:
+        """A datagram ending in a grant (a controller's setpoint + grant) has the grant read here,
+        after the rest of the datagram is handled, as the codec would in that order — without
+        building a message object for it; then the granted frame may run at once (see
+        :meth:`MockVehicle._advance_on_grant`). Anything else goes the usual way."""
+        veh = self.veh
+        data = chunk.data
+        grant_ms = _trailing_grant_ms(data, self._own_ids) if chunk.datagram else None
+        if grant_ms is None:
+            self._rx_lockstep(chunk)
+        else:
+            if len(data) > grant_ms[1]:
+                self._rx_lockstep(Chunk(data[:-grant_ms[1]], chunk.rx_time_s, True, chunk.peer))
+            veh._on_grant_ms(grant_ms[0])
+        if veh._advance_now:
+            queue = self._rx_queue
+            veh._advance_on_grant(len(queue) if queue is not None else 1)
+
+    def _on_chunk_recorded(self, chunk: Chunk) -> None:
+        rec = self.veh._rec
+        assert rec is not None
+        rec.inbound(self.veh.sim_time_s, chunk.data, chunk.datagram)
+        self._rx_next(chunk)
+
     def _on_chunk(self, chunk: Chunk) -> None:
         now = self.veh.t_us
         frames = split_frames(chunk.data) if self.veh.config.time.lockstep else None
@@ -205,8 +256,14 @@ class Link:
         if self._coalesce:
             self._pending.append(frame)
         else:
-            self.conn.transport.send(frame)
+            self._tx(frame)
             self.veh._datagrams += 1
+
+    def _send_recorded(self, data: bytes) -> None:
+        rec = self.veh._rec
+        assert rec is not None
+        rec.outbound(self.veh.sim_time_s, data)
+        self.conn.transport.send(data)
 
     def queue_marker(self, t_us: int) -> None:
         """The lockstep end-of-frame marker (SYSTEM_TIME at *t_us*): after everything pending (in
@@ -215,7 +272,7 @@ class Link:
         if self._coalesce:
             self._pending.append(frame)
         else:
-            self.conn.transport.send(frame)
+            self._tx(frame)
 
     def flush(self) -> int:
         """Send the batched frames (as few datagrams as fit); returns how many were sent."""
@@ -224,7 +281,7 @@ class Link:
             return 0
         self._pending = []
         count = 1
-        send = self.conn.transport.send
+        send = self._tx
         batch: list[bytes] = []
         size = 0
         for frame in pending:
@@ -243,6 +300,21 @@ class Link:
         self.outbound.release(t_us)
 
 
+def _trailing_grant_ms(data: bytes, own_ids: tuple[int, int]) -> tuple[int, int] | None:
+    """(time_boot_ms, frame length) of a well-formed unsigned MAVLink 2 SYSTEM_TIME frame from
+    someone else that ends *data*, a datagram of whole frames; None otherwise."""
+    frames = split_frames(data)
+    if not frames:
+        return None
+    f = frames[-1]
+    if f[0] != 0xFD or f[2] or f[7] != _MSG_ID_SYSTEM_TIME or f[8] or f[9] or (f[5], f[6]) == own_ids:
+        return None
+    if x25crc(f[1:-2], _SYSTEM_TIME_CRC_EXTRA) != f[-2] | f[-1] << 8:
+        return None
+    payload = f[10:-2] + bytes(12 - (len(f) - 12)) if len(f) < 24 else f[10:22]
+    return int.from_bytes(payload[8:12], "little"), len(f)
+
+
 def _first_msg_id(data: bytes) -> int:
     """Message id of the first MAVLink frame in *data* (−1 if it does not start with a frame)."""
     if len(data) >= 10 and data[0] == 0xFD:
@@ -259,9 +331,12 @@ def _corrupt_chunk(chunk: Chunk, rng: Any) -> Chunk:
 class MockVehicle:
     """A simulated PX4 / ArduPilot quadrotor on MAVLink; use as ``async with MockVehicle(cfg)``."""
 
-    def __init__(self, config: MockConfig, on_event: Callable[[MockEvent], None] | None = None) -> None:
+    def __init__(self, config: MockConfig, on_event: Callable[[MockEvent], None] | None = None,
+                 recorder: Recorder | None = None) -> None:
         self.config = config
         self.on_event = on_event
+        #: Where the vehicle records (:mod:`sitl_mock.recording`); the caller closes it.
+        self.recorder = recorder
         self.dt_us = config.physics_dt_us
         self.clock = ManualClock(0.0)
         self.events: list[MockEvent] = []
@@ -276,6 +351,10 @@ class MockVehicle:
         self.physics.reset(self.physics.hover_state(pos, yaw) if pos[2] < 0 else
                            MultirotorState(pos_ned_m=pos, q_ned_frd=(math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))))
         self._wind: Vec3 | None = config.wind_ned_m_s if any(config.wind_ned_m_s) else None
+        self._rec = (MockRecording(recorder, self.physics, config.wind_ned_m_s, config.record.truth_rate_hz)
+                     if recorder is not None else None)
+        #: Simulated time of the next ground-truth sample, µs (never without a recorder).
+        self._truth_next_us = self._rec.first_due_us() if self._rec is not None else NEVER_US
         self._t_us = 0
         self.links: list[Link] = []
         self.personality: Autopilot = Px4(self) if config.personality == "px4" else ArduPilot(self)
@@ -290,6 +369,13 @@ class MockVehicle:
         self._anchor_us = 0
         self._datagrams = 0
         self._watchdog: asyncio.TimerHandle | None = None
+        #: The loop is parked waiting for a grant while engaged (a grant may be served directly).
+        self._parked = False
+        #: A grant arrived while parked: advance once the chunk that carried it is dispatched.
+        self._advance_now = False
+        self._advance_error: BaseException | None = None
+        #: That direct frame stopped short of the grant: the loop yields first, then carries on.
+        self._yield_pending = False
 
     # ------------------------------------------------------------------ public state
     @property
@@ -357,6 +443,8 @@ class MockVehicle:
     def record(self, kind: str, detail: str) -> None:
         ev = MockEvent(self.sim_time_s, kind, detail)
         self.events.append(ev)
+        if self._rec is not None:
+            self._rec.event(ev.t_s, kind, detail)
         if self.on_event is not None:
             self.on_event(ev)
 
@@ -365,7 +453,11 @@ class MockVehicle:
 
     def inject(self, data: bytes, link: int = 0) -> None:
         """Feed raw bytes to a link as if received (tests); they pass the codec like any input."""
+        if self._rec is not None:
+            self._rec.inbound(self.sim_time_s, data, True)
         self.links[link].conn.dispatch(Chunk(data, time.monotonic(), True, None))
+        if self._advance_now:
+            self._advance_on_grant(0)
 
     # ------------------------------------------------------------------ lifecycle
     async def __aenter__(self) -> MockVehicle:
@@ -396,6 +488,8 @@ class MockVehicle:
         self.links = [Link(self, conn, i) for i, conn in enumerate(conns)]
         self._grant_event = asyncio.Event()
         self.record("mode", self.mode)
+        if self._t_us >= self._truth_next_us:
+            self._truth_next_us = self._record_truth(self._t_us)
         self._emit(0)
         for link in self.links:
             link.flush()
@@ -432,8 +526,14 @@ class MockVehicle:
         self._t_us += self.dt_us
         t = self._t_us
         pers.update(t)
+        if t >= self._truth_next_us:
+            self._truth_next_us = self._record_truth(t)
         self.clock.advance(t * 1e-6)
         self._emit(t)
+
+    def _record_truth(self, t_us: int) -> int:
+        assert self._rec is not None
+        return self._rec.truth(t_us)
 
     def _emit(self, t: int) -> None:
         pers = self.personality
@@ -534,7 +634,16 @@ class MockVehicle:
                 remaining = tcfg.lockstep_timeout_wall_s - (time.monotonic() - self._grant_wall)
                 if remaining > 0:
                     self._arm_watchdog(remaining)
-                    await self._wait_grant()
+                    self._parked = True
+                    try:
+                        await self._wait_grant()
+                    finally:
+                        self._parked = False
+                    if self._advance_error is not None:
+                        raise self._advance_error
+                    if self._yield_pending:
+                        self._yield_pending = False
+                        await self._yield()
                     continue
                 self._engaged = False
                 self.stats.lockstep_stalls += 1
@@ -553,7 +662,10 @@ class MockVehicle:
 
     # ------------------------------------------------------------------ lockstep
     def _on_grant(self, link: Link, msg: Any) -> None:
-        t_us = int(msg.time_boot_ms) * 1000
+        self._on_grant_ms(int(msg.time_boot_ms))
+
+    def _on_grant_ms(self, time_boot_ms: int) -> None:
+        t_us = time_boot_ms * 1000
         self._grant_wall = time.monotonic()
         if not self._engaged:
             self._engaged = True
@@ -564,8 +676,38 @@ class MockVehicle:
             # Nothing to advance for this grant: answer at once with where we are.
             self._send_markers()
             self._marker_for = self._grant_us
+        elif self._parked and self._grant_us == t_us:
+            # The loop waits for exactly this: run the frame as soon as the chunk is dispatched
+            # (:meth:`_advance_on_grant`), which saves waking the loop's task once per frame.
+            self._advance_now = True
+            return
         assert self._grant_event is not None
         self._grant_event.set()
+
+    def _advance_on_grant(self, pending_chunks: int) -> None:
+        """Serve a grant that arrived while the loop was parked, from the reader, after the whole
+        chunk that carried it was handled — what the loop would do next, one task wake-up earlier.
+        With more input already queued (which the loop would handle before it ran), or a frame that
+        does not end at the grant in one batch, the loop is woken instead, as without this path."""
+        self._advance_now = False
+        ev = self._grant_event
+        assert ev is not None
+        grant = self._grant_us
+        if not self._parked or pending_chunks or grant is None or not self._engaged:
+            ev.set()
+            return
+        try:
+            self._advance(grant, grant)
+        except BaseException as exc:  # end the loop with it, as if it had run the frame itself
+            self._advance_error = exc
+            ev.set()
+            return
+        if self._marker_for != grant:
+            # Batch limit (or a clock sleeper): the loop yields, as after any batch, and carries on.
+            self._yield_pending = True
+            ev.set()
+        else:
+            self._datagrams = 0
 
     def _queue_markers(self) -> None:
         for link in self.links:

@@ -43,6 +43,8 @@ guidance:                        # internal controller of Hold / Land / Takeoff 
   attitude_p: 6.5                # MC_ROLL_P / MC_PITCH_P, for attitude (not rate) setpoints
   max_rate_rad_s: 3.84           # MC_ROLLRATE_MAX 220 deg/s
   arrive_radius_m: 0.15          # a takeoff / return leg is done within this distance
+record:                          # sitl-mock --record FILE.mcap (sitl_mock/recording.py); simulated clock
+  truth_rate_hz: 50.0            # ground truth (/truth/state, /vehicle/pose, /tf, /truth/disturbance); 0: none
 position_control:                # overrides of config/controllers/defaults.yaml + pid.yaml for the internal controller
   pid:
     max_vel_down_m_s: 1.5        # MPC_Z_VEL_MAX_DN
