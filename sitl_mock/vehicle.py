@@ -528,7 +528,7 @@ class MockVehicle:
         pers.update(t)
         if t >= self._truth_next_us:
             self._truth_next_us = self._record_truth(t)
-        self.clock.advance(t * 1e-6)
+        self.clock.advance(t / 1_000_000)  # exactly rounded: 100000 µs is 0.1 s, not 0.09999999999999999
         self._emit(t)
 
     def _record_truth(self, t_us: int) -> int:
@@ -555,9 +555,10 @@ class MockVehicle:
         dt = self.dt_us
         clock = self.clock
         while n and self._t_us + dt <= limit_us:
+            # Read before the step: the step's clock.advance wakes (and forgets) a sleeper now due.
+            deadline = clock.next_deadline
             self._tick()
             n -= 1
-            deadline = clock.next_deadline
             if deadline is not None and deadline <= clock.now():
                 break
         if grant_us is not None and self._t_us + dt > grant_us and self._marker_for != grant_us:

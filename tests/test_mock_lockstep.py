@@ -95,3 +95,13 @@ async def test_stall_falls_back_to_free_running_and_reengages() -> None:
         assert veh.t_us > (now_ms + 10) * 1000 + 100_000  # free-running again at 1×
         assert [e.detail for e in veh.events_of("lockstep")] == ["engaged", "no grant: free-running"]
         assert time.monotonic() - wall < 2.0
+
+
+async def test_clock_sleepers_wake_at_their_deadline() -> None:
+    """A coroutine sleeping on the mock's simulated clock wakes at the first step at or after its
+    deadline (1 kHz physics: exactly on the millisecond), not at the end of a batch of steps."""
+    cfg, _, _ = mock_config("px4", speedup=1e9)
+    async with MockVehicle(cfg) as veh:
+        for deadline, woke in ((0.005, 0.005), (0.1, 0.1), (0.2375, 0.238)):
+            await veh.clock.sleep_until(deadline)
+            assert veh.sim_time_s == pytest.approx(woke, abs=1e-9)
