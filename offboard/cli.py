@@ -193,6 +193,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--sysid", type=int, help="tlog: the vehicle's system id (default: first autopilot heard)")
     p.set_defaults(func=_cmd_replay)
 
+    from offboard.hil.cli import add_parser as add_hil_parser
+
+    add_hil_parser(sub)
+
     p = sub.add_parser("plot", help="PNG figures from a recorded or replayed .mcap")
     p.add_argument("log", metavar="LOG")
     p.add_argument("--out", metavar="DIR", required=True, help="folder for the figures")

@@ -12,8 +12,8 @@ import asyncio
 import contextlib
 import json
 import time
-from collections.abc import Awaitable, Callable
-from dataclasses import dataclass
+from collections.abc import Awaitable, Callable, Mapping, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -22,7 +22,7 @@ import numpy as np
 from offboard.conf import ConfigError, Layers, read_yaml, to_plain
 from offboard.daemon.config import DaemonSettings, load_daemon_settings
 from offboard.daemon.daemon import DaemonResult, OffboardDaemon
-from offboard.daemon.mission import Hover, load_mission
+from offboard.daemon.mission import Hover, Mission, load_mission
 from offboard.metrics import flight_metrics
 from offboard.plots import plots_available, write_figures
 from offboard.recording.writer import Recorder
@@ -43,6 +43,9 @@ class DemoRun:
     settings: DaemonSettings
     mock_config: MockConfig
     wall_time_s: float
+    mission: Mission | None = None
+    #: The mission runner's log: (vehicle time, "segment N (kind) started" / "reached" / "done").
+    mission_log: list[tuple[float, str]] = field(default_factory=list)
 
 
 def _sections(scenario: str | Path | None, sets: list[str]) -> tuple[Layers, str]:
@@ -62,20 +65,34 @@ async def run_demo(personality: str = "px4", scenario: str | Path | None = None,
                    record: Path | None = None) -> DemoRun:
     """Fly the demo. *during* (tests) runs beside the flight with the daemon, the mock and its UDP port."""
     layers, source = _sections(scenario, list(sets or []))
+    mission = load_mission(str(layers.get("mission", "paper-hover")))
+    return await fly_mock(personality, mission, mock_overrides=[(layers.get("mock", {}) or {}, source)],
+                          offboard_overrides=[(layers.get("offboard", {}) or {}, source)],
+                          name=str(layers.get("name", "demo")), lockstep=lockstep, during=during, record=record)
+
+
+async def fly_mock(personality: str, mission: Mission,
+                   mock_overrides: Sequence[tuple[Mapping[str, Any], str]] = (),
+                   offboard_overrides: Sequence[tuple[Mapping[str, Any], str]] = (),
+                   name: str = "demo", lockstep: bool = True,
+                   during: Callable[[OffboardDaemon, MockVehicle, int], Awaitable[None]] | None = None,
+                   record: Path | None = None, command: str = "offboard demo") -> DemoRun:
+    """The daemon flies *mission* against the in-process mock on free loopback UDP ports (the one code
+    path of ``offboard demo`` and ``offboard hil run``). *mock_overrides* / *offboard_overrides* are
+    (mapping, source) layers on the mock's configuration and the daemon's settings."""
     p_vehicle, p_client = free_port(), free_port()
     link = {"udp_listen": f"127.0.0.1:{p_vehicle}", "udp_send": f"127.0.0.1:{p_client}", "tcp": None}
     time_cfg = {"lockstep": lockstep, "hold_until_first_grant": lockstep, "speedup": 1e9 if lockstep else 1.0}
-    mock_cfg = load_mock_config(personality, overrides=[(layers.get("mock", {}) or {}, source),
-                                                        ({"link": link, "time": time_cfg}, "offboard demo")])
-    settings = load_daemon_settings(overrides=[(layers.get("offboard", {}) or {}, source)])
-    mission = load_mission(str(layers.get("mission", "paper-hover")))
+    mock_cfg = load_mock_config(personality, overrides=[*mock_overrides,
+                                                        ({"link": link, "time": time_cfg}, command)])
+    settings = load_daemon_settings(overrides=list(offboard_overrides))
     wall0 = time.monotonic()
     with contextlib.ExitStack() as stack:
         recorder = None
         if record is not None:
             record.parent.mkdir(parents=True, exist_ok=True)
             recorder = stack.enter_context(Recorder(record, config=to_plain(settings), metadata={
-                "command": "offboard demo", "personality": personality, "mission": mission.name,
+                "command": command, "personality": personality, "mission": mission.name,
                 "mock_config": json.dumps(to_plain(mock_cfg), default=str)}))
         daemon = OffboardDaemon(settings, mission, f"udpin:127.0.0.1:{p_client}", lockstep=lockstep,
                                 remotes=(("127.0.0.1", p_vehicle),), recorder=recorder)
@@ -93,7 +110,7 @@ async def run_demo(personality: str = "px4", scenario: str | Path | None = None,
     wall = time.monotonic() - wall0
     series = {k: np.asarray(v, dtype=float) for k, v in result.record.rows.items()}
     hover = next((s for s in mission.segments if isinstance(s, Hover)), None)
-    metrics: dict[str, Any] = {"scenario": str(layers.get("name", "demo")), "personality": personality,
+    metrics: dict[str, Any] = {"scenario": name, "personality": personality,
                                "variant": settings.controller.variant}
     if series and hover is not None and result.offboard_start_s is not None:
         dist = DisturbanceSet(mock_cfg.disturbance)
@@ -113,7 +130,8 @@ async def run_demo(personality: str = "px4", scenario: str | Path | None = None,
         "disarmed": not mock.armed, "sim_time_s": mock.sim_time_s, "wall_time_s": wall,
         "events": [f"{t:.3f} {e}" for t, e in result.events],
     })
-    return DemoRun(metrics, result, mock, settings, mock_cfg, wall)
+    return DemoRun(metrics, result, mock, settings, mock_cfg, wall, mission=mission,
+                   mission_log=list(daemon.runner.log))
 
 
 def write_demo_outputs(run: DemoRun, out_dir: Path, figures: bool = True) -> None:

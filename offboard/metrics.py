@@ -143,3 +143,149 @@ def flight_metrics(series: dict[str, np.ndarray], target_enu_m: tuple[float, flo
             float(np.max(np.abs(d_true[c][after] - series[f"d_hat_{c}"][after]))) if c in d_true and after.any()
             else None for c in CH]
     return out
+
+
+# -- mission, effort, estimate and link metrics (the HIL harness, ``offboard hil``) -------------------
+#
+# Definitions (all over the rows the law flew, ``flying`` = 1, unless said otherwise):
+#
+# * ``overshoot_m``: how far past the target the position went along the step direction (start of the
+#   segment → target), max(0, max (p − target)·u); ``overshoot_pct`` relative to the step length
+#   (None for steps under 0.25 m).
+# * ``max_tracking_error_m`` / ``rms_tracking_error_m``: the position-error norm against the mission's
+#   own reference r(t) (``target_*`` columns, before the prefilter) over a trajectory segment;
+#   ``*_steady_*`` the same after the entry transient (the harness: half a lap of a figure-eight).
+# * ``*_saturation_time_s``: simulated time with the thrust at its limit (the law's flag, or 0 / 1),
+#   the tilt command limited, or any body-rate command within 0.1 % of its limit.
+# * ``thrust_effort_rms``: RMS of thrust_norm minus its mean (how much the thrust works);
+#   ``rate_effort_rms_rad_s``: RMS of the body-rate command norm.
+# * ``disturbance_estimate_rms_error``: per channel x, y, z, RMS of d_true − d̂ from offboard + 5 s
+#   (d_true = the disturbance models injected into the mock; not drag, wind or model error).
+
+RATE_SAT_FRACTION = 0.999
+OVERSHOOT_MIN_STEP_M = 0.25
+
+
+def _dt(t: np.ndarray) -> np.ndarray:
+    """Per-row duration (the time to the next row; the last row gets the median step)."""
+    if len(t) < 2:
+        return np.zeros_like(t)
+    d = np.diff(t)
+    return np.append(d, np.median(d))
+
+
+def overshoot(pos: np.ndarray, start: tuple[float, float, float] | np.ndarray,
+              target: tuple[float, float, float] | np.ndarray) -> tuple[float, float | None]:
+    """(overshoot in m, overshoot in % of the step) of positions *pos* (N×3) stepping *start* → *target*."""
+    step = np.asarray(target, dtype=float) - np.asarray(start, dtype=float)
+    length = float(np.linalg.norm(step))
+    if length < 1e-6 or len(pos) == 0:
+        return 0.0, None
+    beyond = float(max(0.0, np.max((pos - np.asarray(target, dtype=float)) @ (step / length))))
+    # A percentage of a step shorter than OVERSHOOT_MIN_STEP_M (a hover entered where the vehicle
+    # already is) says nothing; the overshoot in metres still does.
+    return beyond, (100.0 * beyond / length) if length >= OVERSHOOT_MIN_STEP_M else None
+
+
+def _pos(series: dict[str, np.ndarray], mask: np.ndarray) -> np.ndarray:
+    return np.column_stack([series["x_m"][mask], series["y_m"][mask], series["z_m"][mask]])
+
+
+def hover_segment_metrics(series: dict[str, np.ndarray], target_enu_m: tuple[float, float, float],
+                          yaw_rad: float, t_start_s: float, t_end_s: float,
+                          t_reached_s: float | None = None) -> dict[str, Any]:
+    """One hover segment [t_start_s, t_end_s]: settle time from its start, overshoot, RMS / max error over the
+    hold (from *t_reached_s*, when the mission accepted the point) but at most its last 10 s, final errors."""
+    t = series["t_s"]
+    seg = (t >= t_start_s - 1e-9) & (t <= t_end_s + 1e-9)
+    if not seg.any():
+        return {"kind": "hover", "flown": False}
+    m = flight_metrics(series, target_enu_m, yaw_rad, t_start_s, hover_end_s=t_end_s)
+    k0 = int(np.nonzero(seg)[0][0])
+    start = (series["x_m"][k0], series["y_m"][k0], series["z_m"][k0])
+    over_m, over_pct = overshoot(_pos(series, seg), start, target_enu_m)
+    w0 = max(t_end_s - RMS_WINDOW_S, t_reached_s if t_reached_s is not None else -math.inf)
+    last = seg & (t >= w0 - 1e-9)
+    if not last.any():
+        last = seg
+    tx, ty, tz = target_enu_m
+    err = np.sqrt((series["x_m"] - tx) ** 2 + (series["y_m"] - ty) ** 2 + (series["z_m"] - tz) ** 2)
+    return {
+        "kind": "hover", "flown": True, "t_start_s": float(t_start_s), "t_end_s": float(t_end_s),
+        "target_enu_m": list(target_enu_m), "step_m": float(math.dist(start, target_enu_m)),
+        "settle_time_s": settle_time(t[seg], err[seg], t_from=t_start_s),
+        "overshoot_m": over_m, "overshoot_pct": over_pct,
+        "hold_window_s": [float(w0), float(t_end_s)],
+        "rms_position_error_m": rms(err[last]), "max_position_error_last_10s_m": float(np.max(err[last])),
+        "final_position_error_m": m["final_position_error_m"], "final_yaw_error_rad": m["final_yaw_error_rad"],
+    }
+
+
+def tracking_segment_metrics(series: dict[str, np.ndarray], t_start_s: float, t_end_s: float,
+                             steady_after_s: float = 0.0) -> dict[str, Any]:
+    """A trajectory segment: error against the mission's reference position (``target_*``), RMS and max over
+    the whole segment, and ``*_steady_*`` from *steady_after_s* after its start (past the entry transient:
+    a trajectory that starts at speed from a hover is a velocity step)."""
+    t = series["t_s"]
+    seg = (t >= t_start_s - 1e-9) & (t <= t_end_s + 1e-9)
+    if not seg.any():
+        return {"kind": "trajectory", "flown": False}
+    steady = seg & (t >= t_start_s + steady_after_s - 1e-9)
+    err = np.sqrt((series["x_m"] - series["target_x"]) ** 2 + (series["y_m"] - series["target_y"]) ** 2
+                  + (series["z_m"] - series["target_z"]) ** 2)
+    speed = np.sqrt(series["vx_m_s"] ** 2 + series["vy_m_s"] ** 2 + series["vz_m_s"] ** 2)[seg]
+    return {"kind": "trajectory", "flown": True, "t_start_s": float(t_start_s), "t_end_s": float(t_end_s),
+            "rms_tracking_error_m": rms(err[seg]), "max_tracking_error_m": float(np.max(err[seg])),
+            "steady_after_s": steady_after_s,
+            "rms_tracking_error_steady_m": rms(err[steady]) if steady.any() else None,
+            "max_tracking_error_steady_m": float(np.max(err[steady])) if steady.any() else None,
+            "max_speed_m_s": float(np.max(speed))}
+
+
+def effort_metrics(series: dict[str, np.ndarray], max_rates_rad_s: tuple[float, float, float]) -> dict[str, Any]:
+    """Saturation times (thrust, tilt, body rates), thrust and body-rate effort over the flying rows."""
+    t = series["t_s"]
+    flying = series.get("flying", np.ones_like(t)) > 0.5
+    if not flying.any():
+        return {}
+    dt = _dt(t)[flying]
+    thr = series["thrust_norm"][flying]
+    thr_sat = (series["thrust_sat"][flying] > 0.5) | (thr <= 0.0) | (thr >= 1.0)
+    rates = np.column_stack([series["p_rad_s"], series["q_rad_s"], series["r_rad_s"]])[flying]
+    rate_sat = np.any(np.abs(rates) >= RATE_SAT_FRACTION * np.asarray(max_rates_rad_s), axis=1)
+    return {
+        "thrust_saturation_time_s": float(np.sum(dt[thr_sat])),
+        "tilt_saturation_time_s": float(np.sum(dt[series["tilt_sat"][flying] > 0.5])),
+        "rate_saturation_time_s": float(np.sum(dt[rate_sat])),
+        "thrust_effort_rms": rms(thr - np.mean(thr)),
+        "rate_effort_rms_rad_s": rms(np.linalg.norm(rates, axis=1)),
+        "flying_time_s": float(np.sum(dt)),
+    }
+
+
+def disturbance_estimate_metrics(series: dict[str, np.ndarray], d_true: dict[str, np.ndarray],
+                                 t_offboard_s: float) -> dict[str, Any]:
+    """d_true − d̂ on x, y, z from *t_offboard_s* + 5 s: RMS per channel and the max over channels."""
+    t = series["t_s"]
+    flying = series.get("flying", np.ones_like(t)) > 0.5
+    after = flying & (t >= t_offboard_s + NDO_AFTER_S)
+    if not after.any():
+        return {"disturbance_estimate_rms_error": None, "disturbance_estimate_max_error": None}
+    per = [rms(d_true[c][after] - series[f"d_hat_{c}"][after]) for c in ("x", "y", "z")]
+    mx = max(float(np.max(np.abs(d_true[c][after] - series[f"d_hat_{c}"][after]))) for c in ("x", "y", "z"))
+    return {"disturbance_estimate_rms_error": per, "disturbance_estimate_max_error": mx}
+
+
+def mode_metrics(modes: list[str], events: list[tuple[float, str]], failsafes: list[str]) -> dict[str, Any]:
+    """Mode changes, the law's stop reason, the hand-over, failsafes (from the daemon's event log)."""
+    stops = [e for _, e in events if e.startswith("law stopped: ")]
+    hand = [e for _, e in events if e.startswith("hand-over to ")]
+    return {
+        "mode_change_count": max(len(modes) - 1, 0),
+        "final_mode": modes[-1] if modes else None,
+        "law_stop_reason": stops[0][len("law stopped: "):] if stops else None,
+        "handover_mode": hand[-1].split()[2] if hand else None,
+        "handover_confirmed": bool(hand) and hand[-1].endswith(" confirmed") and "NOT" not in hand[-1],
+        "failsafe_count": len(failsafes),
+        "failsafes": list(failsafes),
+    }

@@ -1,0 +1,14 @@
+# The controller's hover throttle mis-set 25 % low: it believes 0.375 while the mock hovers at 0.5
+# (the daemon's default `curve` thrust map, whose curve factor becomes 0.18 instead of 2/3).
+name: hover-throttle-low
+description: Paper hover point, calm air, controller model hover_throttle 0.375 (truth 0.5), curve map.
+mission: paper-hover
+offboard:
+  controller:
+    model: {hover_throttle: 0.375}
+criteria:
+  mission_complete: {equals: true, why: "the point was reached and held"}
+  settle_time_s: {max: 15.0, why: "the daemon issue's settle bound"}
+  rms_position_error_m: {max: 0.03, why: "the daemon issue's 3 cm bound: the observer absorbs the thrust-map error"}
+  max_commanded_tilt_rad: {max: 0.5237, why: "the 30 deg tilt limit is never commanded past"}
+  landed: {equals: true, why: "the flight ends on the ground"}

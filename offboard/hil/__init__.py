@@ -1,0 +1,1 @@
+"""Hardware-in-the-loop harness: scenario suites judged by criteria (``offboard hil run``)."""

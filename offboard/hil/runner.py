@@ -1,0 +1,292 @@
+"""Run HIL scenarios: each scenario × controller is one flight, judged by the scenario's criteria.
+
+Against the mock (``--target mock``, the default) every flight is :func:`offboard.demo.fly_mock` —
+the daemon and the in-process mock in lockstep over loopback UDP on free ports, the code path of
+``offboard demo``. Against a URL the daemon flies in real time (wall clock); the scenario's ``mock``
+section cannot be applied there and is reported as ignored, and the first flight that finds no
+autopilot within ``connect_timeout_s`` ends the whole run with :class:`TargetUnreachable`.
+
+``--jobs N`` runs flights in a process pool (spawned processes; each flight takes its own free ports).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import math
+import re
+import time
+import traceback
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from offboard.conf import ConfigError
+from offboard.daemon.daemon import DaemonResult
+from offboard.daemon.mission import Figure8, Hover, Mission
+from offboard.hil.scenario import HilScenario, check_configuration, load_scenario, offboard_layers
+from offboard.metrics import (
+    disturbance_estimate_metrics,
+    effort_metrics,
+    hover_segment_metrics,
+    mode_metrics,
+    tracking_segment_metrics,
+)
+
+
+class TargetUnreachable(RuntimeError):
+    """The target URL did not answer (no autopilot HEARTBEAT, or the link could not be opened)."""
+
+
+@dataclass(frozen=True)
+class Job:
+    scenario_path: str
+    controller: str | None  #: variant name, None: the scenario's own
+    personality: str | None  #: None: the scenario's own
+    out_dir: str  #: this flight's folder
+    figures: bool = True
+    target: str = "mock"
+    connect_timeout_s: float = 10.0
+    #: Wall-clock limit of one flight (a flight that never ends is an error, not a hang).
+    timeout_s: float = 300.0
+    #: Mock: at this simulated time the daemon is asked to stop (as on SIGINT: hand-over to hold), so a
+    #: flight that cannot finish its mission (e.g. never completes its take-off) ends as a failure.
+    max_sim_time_s: float = 300.0
+
+
+_SEG = re.compile(r"segment (\d+) (?:\((\w+)\) )?(started|reached|done)")
+
+
+def segment_times(log: list[tuple[float, str]],
+                  t_last_s: float) -> list[tuple[int, float, float, float | None, bool]]:
+    """(index, start, end, reached, completed) of every segment the mission runner started."""
+    seen: dict[str, dict[int, float]] = {"started": {}, "reached": {}, "done": {}}
+    for t, text in log:
+        m = _SEG.match(text)
+        if m:
+            seen[m.group(3)].setdefault(int(m.group(1)), t)
+    ends = seen["done"]
+    return [(i, t0, ends.get(i, t_last_s), seen["reached"].get(i), i in ends)
+            for i, t0 in sorted(seen["started"].items())]
+
+
+def _worst(values: list[Any], none_wins: bool = True) -> Any:
+    if not values:
+        return None
+    if none_wins and any(v is None for v in values):
+        return None
+    vals = [v for v in values if v is not None]
+    return max(vals) if vals else None
+
+
+def hil_metrics(base: dict[str, Any], result: DaemonResult, mission: Mission, mission_log: list[tuple[float, str]],
+                max_rates: tuple[float, float, float], has_observer: bool, failsafes: list[str]) -> dict[str, Any]:
+    """The demo's metrics (*base*) plus per-segment, effort, estimate, loop and mode metrics."""
+    m = dict(base)
+    series = {k: np.asarray(v, dtype=float) for k, v in result.record.rows.items()}
+    m.update(mode_metrics(result.modes, result.events, failsafes))
+    m["loop_jitter_ms"] = result.loop.get("jitter_ms")
+    m["mission_complete"] = result.reason == "mission complete"
+    segments: list[dict[str, Any]] = []
+    if series and "flying" in series and (series["flying"] > 0.5).any():
+        t_last = float(series["t_s"][series["flying"] > 0.5][-1])
+        times = {i: (t0, t1, reached, done) for i, t0, t1, reached, done in segment_times(mission_log, t_last)}
+        for i, seg in enumerate(mission.segments):
+            if i not in times:
+                segments.append({"kind": seg.kind, "flown": False, "completed": False})
+                continue
+            t0, t1, reached, done = times[i]
+            if isinstance(seg, Hover):
+                sm = hover_segment_metrics(series, seg.target_enu_m, seg.yaw_rad, t0, t1, reached)
+            else:
+                assert isinstance(seg, Figure8)
+                sm = tracking_segment_metrics(series, t0, t1, steady_after_s=seg.period_s / 2)  # half a lap
+                sm["kind"] = seg.kind
+            sm["completed"] = done
+            segments.append(sm)
+        m.update(effort_metrics(series, max_rates))
+        if has_observer and all(f"d_{c}" in series for c in "xyz") and result.offboard_start_s is not None:
+            m.update(disturbance_estimate_metrics(series, {c: series[f"d_{c}"] for c in "xyz"},
+                                                  result.offboard_start_s))
+        else:
+            m.update({"disturbance_estimate_rms_error": None, "disturbance_estimate_max_error": None})
+    m["segments"] = segments
+    m["segments_completed"] = sum(1 for s in segments if s.get("completed"))
+    hovers = [s for s in segments if s.get("kind") == "hover" and s.get("flown")]
+    tracks = [s for s in segments if s.get("kind") == "figure8" and s.get("flown")]
+    m["hover_rms_error_worst_m"] = _worst([s["rms_position_error_m"] for s in hovers])
+    m["hover_settle_worst_s"] = _worst([s["settle_time_s"] for s in hovers])
+    m["overshoot_worst_m"] = _worst([s["overshoot_m"] for s in hovers], none_wins=False)
+    m["overshoot_worst_pct"] = _worst([s["overshoot_pct"] for s in hovers], none_wins=False)
+    m["tracking_rms_error_m"] = _worst([s["rms_tracking_error_m"] for s in tracks])
+    m["tracking_max_error_m"] = _worst([s["max_tracking_error_m"] for s in tracks])
+    m["tracking_max_speed_m_s"] = _worst([s["max_speed_m_s"] for s in tracks])
+    m["tracking_rms_error_steady_m"] = _worst([s["rms_tracking_error_steady_m"] for s in tracks])
+    m["tracking_max_error_steady_m"] = _worst([s["max_tracking_error_steady_m"] for s in tracks])
+    return m
+
+
+def _has_observer(settings: Any) -> bool:
+    c = settings.controller
+    return c.variant != "pid" and bool(c.ndo_enabled)
+
+
+def _max_rates(settings: Any) -> tuple[float, float, float]:
+    lim = settings.controller.limits
+    return (lim.max_roll_rate_rad_s, lim.max_pitch_rate_rad_s, lim.max_yaw_rate_rad_s)
+
+
+async def _fly_mock(sc: HilScenario, job: Job, personality: str) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    from offboard.demo import fly_mock
+
+    async def limit_sim_time(daemon: Any, mock: Any, port: int) -> None:
+        await mock.clock.sleep_until(job.max_sim_time_s)
+        daemon.event(f"hil: simulated-time limit {job.max_sim_time_s:g} s reached; stopping")
+        daemon.stop_request.set()
+
+    run = await fly_mock(personality, sc.mission, mock_overrides=[(sc.mock, sc.path)],
+                         offboard_overrides=offboard_layers(sc, job.controller), name=sc.name,
+                         during=limit_sim_time, command="offboard hil run")
+    failsafes = [f"{e.t_s:.3f} {e.detail}" for e in run.mock.events_of("failsafe")]
+    m = hil_metrics(run.metrics, run.result, sc.mission, run.mission_log, _max_rates(run.settings),
+                    _has_observer(run.settings), failsafes)
+    return m, {k: np.asarray(v, dtype=float) for k, v in run.result.record.rows.items()}
+
+
+async def _fly_url(sc: HilScenario, job: Job) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    from offboard.daemon.config import load_daemon_settings
+    from offboard.daemon.daemon import OffboardDaemon
+    from offboard.daemon.link import NoVehicle
+    from offboard.mavlink.url import parse_url
+
+    parse_url(job.target)
+    layers = [*offboard_layers(sc, job.controller),
+              ({"daemon": {"connect_timeout_s": job.connect_timeout_s}}, "--connect-timeout")]
+    settings = load_daemon_settings(overrides=layers)
+    daemon = OffboardDaemon(settings, sc.mission, job.target, lockstep=False)
+    wall0 = time.monotonic()
+    try:
+        async with asyncio.timeout(job.connect_timeout_s + 5.0):  # opening the link must not hang either
+            task = asyncio.get_running_loop().create_task(daemon.run())
+            while daemon.phase == "connect" and not task.done():  # noqa: ASYNC110 - no event for the first heartbeat
+                await asyncio.sleep(0.05)
+    except TimeoutError:
+        task.cancel()
+        raise TargetUnreachable(f"{job.target}: no answer within {job.connect_timeout_s:g} s") from None
+    try:
+        result = await task
+    except (NoVehicle, ConnectionError, OSError) as exc:
+        raise TargetUnreachable(f"{job.target}: {exc}") from None
+    base = {"scenario": sc.name, "personality": result.autopilot, "variant": settings.controller.variant,
+            "ok": result.ok, "reason": result.reason, "loop_rate_hz": result.loop.get("loop_rate_hz"),
+            "latency_p50_ms": result.loop.get("latency_p50_ms"), "latency_p99_ms": result.loop.get("latency_p99_ms"),
+            "mode_changes": result.modes, "landed": result.landed, "disarmed": result.disarmed,
+            "wall_time_s": time.monotonic() - wall0,
+            "events": [f"{t:.3f} {e}" for t, e in result.events]}
+    m = hil_metrics(base, result, sc.mission, list(daemon.runner.log), _max_rates(settings),
+                    _has_observer(settings), [])
+    return m, {k: np.asarray(v, dtype=float) for k, v in result.record.rows.items()}
+
+
+class FlightTimeout(RuntimeError):
+    """A flight exceeded its wall-clock limit (``--timeout``)."""
+
+
+async def _limited(coro: Any, timeout_s: float) -> Any:
+    try:
+        async with asyncio.timeout(timeout_s):
+            return await coro
+    except TimeoutError:
+        raise FlightTimeout(f"the flight did not end within {timeout_s:g} s of wall time (--timeout)") from None
+
+
+def _plain(x: Any) -> Any:
+    if isinstance(x, dict):
+        return {str(k): _plain(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_plain(v) for v in x]
+    if isinstance(x, np.generic):
+        x = x.item()
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
+
+
+def run_job(job: Job) -> dict[str, Any]:
+    """One flight (runs in a worker process with --jobs): fly, measure, judge, write its folder."""
+    wall0 = time.monotonic()
+    out = Path(job.out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    res: dict[str, Any] = {"scenario": None, "file": job.scenario_path, "controller": job.controller,
+                           "personality": job.personality, "target": job.target, "flight_dir": str(out)}
+    try:
+        sc = load_scenario(job.scenario_path, validate=False)
+        personality = job.personality or sc.personality
+        res.update(scenario=sc.name, personality=personality)
+        if job.target == "mock":
+            check_configuration(sc, personality, job.controller)
+            metrics, series = asyncio.run(_limited(_fly_mock(sc, job, personality), job.timeout_s))
+        else:
+            metrics, series = asyncio.run(_limited(_fly_url(sc, job), job.timeout_s))
+            if sc.mock:
+                metrics["ignored"] = f"mock section not applied on a real target: {sorted(sc.mock)}"
+    except TargetUnreachable:
+        raise
+    except (ConfigError, ValueError, RuntimeError, OSError) as exc:
+        res.update(status="error", error=f"{type(exc).__name__}: {exc}", failures=[], checks=[], metrics={},
+                   wall_time_s=time.monotonic() - wall0, traceback=traceback.format_exc(limit=6))
+        (out / "result.json").write_text(json.dumps(_plain(res), indent=2, default=str) + "\n")
+        return res
+    res["controller"] = job.controller or metrics.get("variant")
+    checks = []
+    for c in sc.criteria:
+        ok, value, msg = c.check(metrics)
+        checks.append({"metric": c.metric, "criterion": c.describe(), "why": c.why, "passed": ok,
+                       "value": _plain(value), "message": msg})
+    failures = [c for c in checks if not c["passed"]]
+    res.update(status="passed" if not failures else "failed", checks=checks, failures=failures,
+               metrics=_plain({k: v for k, v in metrics.items() if k != "events"}),
+               events=metrics.get("events", []), wall_time_s=time.monotonic() - wall0)
+    if series:
+        np.savez_compressed(out / "series.npz", **series)
+    if job.figures and series:
+        from offboard.plots import plots_available, write_figures
+
+        if plots_available():
+            figs = write_figures(series, out, title=f"({sc.name}, {res['controller']})")
+            res["figures"] = [str(p.relative_to(out)) for p in figs]
+    (out / "result.json").write_text(json.dumps(_plain(res), indent=2, default=str) + "\n")
+    return res
+
+
+def run_jobs(jobs: list[Job], n_jobs: int = 1,
+             progress: Callable[[int, int, dict[str, Any]], None] | None = None) -> list[dict[str, Any]]:
+    """Run *jobs* (in a process pool if *n_jobs* > 1); results in the order of *jobs*."""
+    results: list[dict[str, Any] | None] = [None] * len(jobs)
+    done = 0
+    if n_jobs <= 1 or len(jobs) <= 1:
+        for i, job in enumerate(jobs):
+            results[i] = run_job(job)
+            done += 1
+            if progress:
+                progress(done, len(jobs), results[i])  # type: ignore[arg-type]
+    else:
+        with ProcessPoolExecutor(max_workers=n_jobs, mp_context=get_context("spawn")) as pool:
+            futures = {pool.submit(run_job, job): i for i, job in enumerate(jobs)}
+            try:
+                for fut in as_completed(futures):
+                    i = futures[fut]
+                    results[i] = fut.result()
+                    done += 1
+                    if progress:
+                        progress(done, len(jobs), results[i])  # type: ignore[arg-type]
+            except BaseException:
+                for f in futures:
+                    f.cancel()
+                raise
+    return [r for r in results if r is not None]
