@@ -172,3 +172,20 @@ async def test_fast_loop_rates(rate_hz: float) -> None:
     assert m["loop_rate_hz"] == pytest.approx(rate_hz, rel=0.01)
     assert m["rms_position_error_m"] <= 0.03
     assert m["max_commanded_tilt_rad"] <= TILT_LIMIT + 1e-9
+
+
+async def test_takeoff_that_does_not_climb_in_time_is_handed_over() -> None:
+    run = await run_demo("px4", sets=["offboard.daemon.takeoff_timeout_s=0.5"])
+    res = run.result
+    assert res.reason.startswith("take-off did not reach") and not res.ok
+    assert any("hand-over to AUTO.LOITER confirmed" in e for _, e in res.events)
+
+
+async def test_pid_baseline_flies_the_paper_heading_turn_within_its_body_rate_limits() -> None:
+    # The PID clamps body rates (not only Euler rates), so the 1.47 rad heading turn of the paper's
+    # hover point never produces a setpoint the daemon must refuse.
+    run = await run_demo("px4", sets=["offboard.controller.variant=pid"])
+    m = run.metrics
+    assert m["ok"], m["reason"]
+    rows = run.result.record.rows
+    assert max(abs(r) for r in rows["r_rad_s"]) <= 3.49 + 1e-9

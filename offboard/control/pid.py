@@ -112,7 +112,10 @@ class CascadedPid:
                    -g.att_p_yaw * e_att[2] + ref.yaw_rate_rad_s)
         rmax = (lim.max_roll_rate_rad_s, lim.max_pitch_rate_rad_s, lim.max_yaw_rate_rad_s)
         rate_sp = tuple(_clamp(r, -mx, mx)[0] for r, mx in zip(rate_sp, rmax))
-        body = euler_rates_to_body_rates(phi, theta, *rate_sp)
+        # The limits are on *body* rates (what the autopilot gets): clamp after the Euler → body map,
+        # which mixes the axes when tilted (a clamped Euler yaw rate can exceed the body yaw limit).
+        body = tuple(_clamp(r, -mx, mx)[0]
+                     for r, mx in zip(euler_rates_to_body_rates(phi, theta, *rate_sp), rmax))
         u_att = None
         if self.output == "torque":
             rates = state.euler_rate_rad_s

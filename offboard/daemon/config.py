@@ -46,6 +46,7 @@ class DaemonConfig:
     landing_timeout_s: float = field(metadata=bounds(gt=0))
     lockstep_wait_wall_s: float = field(metadata=bounds(gt=0))
     takeoff_altitude_m: float = field(metadata=bounds(gt=0))
+    takeoff_timeout_s: float = field(metadata=bounds(gt=0))
     predict_latency: bool
     geofence: Geofence
 

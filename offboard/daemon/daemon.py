@@ -150,6 +150,7 @@ class OffboardDaemon:
         #: Set once the link's socket is open (an in-process lockstep vehicle may start after it).
         self.link_open = asyncio.Event()
         self._takeoff_done = False
+        self._takeoff_t0: float | None = None
 
     # -- small helpers ------------------------------------------------------------------------
     def _now_vehicle(self) -> float:
@@ -251,6 +252,23 @@ class OffboardDaemon:
                 raise DaemonError(f"arming refused for {self.cfg.arm_timeout_s:g} s (last: {last})")
             await asyncio.sleep(0.5)
 
+    async def _set_guid_options(self) -> float:
+        """Set GUID_OPTIONS bit 3 (thrust as thrust) and verify the read-back; retried on a lossy link."""
+        deadline = time.monotonic() + self.cfg.arm_timeout_s
+        while True:
+            try:
+                current = await self.link.param_get("GUID_OPTIONS")
+                got = await self.link.param_set("GUID_OPTIONS", float(int(current) | GUID_OPTIONS_THRUST),
+                                                MAV_PARAM_TYPE_INT32)
+            except CommandTimeout as exc:
+                if time.monotonic() > deadline:
+                    raise DaemonError(f"GUID_OPTIONS could not be set: {exc}") from None
+                self.event(str(exc))
+                continue
+            if int(got) & GUID_OPTIONS_THRUST == 0:
+                raise DaemonError(f"GUID_OPTIONS read back as {got:g}: bit 3 (thrust as thrust) not set")
+            return got
+
     async def _sequence(self) -> None:
         """Bring the vehicle into offboard control (runs beside the loop, which is streaming)."""
         modes = MODES[self.kind]
@@ -262,11 +280,7 @@ class OffboardDaemon:
         await self.vehicle_clock.sleep_until(self.vehicle_time_s + self.cfg.stream_preroll_s)
         self.phase = "arming"
         if self.kind == "ardupilot":
-            current = await self.link.param_get("GUID_OPTIONS")
-            wanted = float(int(current) | GUID_OPTIONS_THRUST)
-            got = await self.link.param_set("GUID_OPTIONS", wanted, MAV_PARAM_TYPE_INT32)
-            if int(got) & GUID_OPTIONS_THRUST == 0:
-                raise DaemonError(f"GUID_OPTIONS read back as {got:g}: bit 3 (thrust as thrust) not set")
+            got = await self._set_guid_options()
             self.event(f"GUID_OPTIONS = {int(got)}")
             if not await self._set_mode(modes.offboard):
                 raise DaemonError(f"the vehicle did not enter {modes.offboard}")
@@ -326,6 +340,11 @@ class OffboardDaemon:
             self._takeoff_ref = Reference(pos_enu_m=(x, y, z + self.cfg.takeoff_altitude_m), yaw_rad=st.euler_rad[2])
             self.event(f"take-off to {self.cfg.takeoff_altitude_m:g} m above the start")
         z_goal = self._takeoff_ref.pos_enu_m[2]
+        if self._takeoff_t0 is None:
+            self._takeoff_t0 = t_s
+        elif t_s - self._takeoff_t0 > self.cfg.takeoff_timeout_s:
+            self._law_stop = (f"take-off did not reach {self.cfg.takeoff_altitude_m:g} m within "
+                              f"{self.cfg.takeoff_timeout_s:g} s")
         if st.pos_enu_m[2] >= z_goal - 0.2 * self.cfg.takeoff_altitude_m:
             self._takeoff_done = True
             self.event("take-off complete; mission started")
@@ -557,7 +576,7 @@ class OffboardDaemon:
                 await self._finish(reason)
                 self._reason = reason
                 ok = not self._external and not reason.startswith(("telemetry", "geofence", "controller",
-                                                                       "vehicle rebooted"))
+                                                                       "vehicle rebooted", "take-off"))
             except (DaemonError, CommandTimeout) as exc:
                 self._reason = str(exc)
                 self.event(f"error: {exc}")
