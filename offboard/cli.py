@@ -37,6 +37,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from offboard.daemon.config import load_daemon_settings
     from offboard.daemon.mission import load_mission
     from offboard.daemon.runner import run_daemon
+    from offboard.mavlink.signing import load_key, signing_overrides
     from offboard.mavlink.url import parse_url
 
     parse_url(args.connect)  # a bad URL is a clear error before anything starts
@@ -45,7 +46,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
         sets.append(f"daemon.autopilot={args.autopilot}")
     if args.sysid is not None:
         sets.append(f"daemon.sysid={args.sysid}")
-    settings = load_daemon_settings(args.config, sets)
+    signing = signing_overrides(args)
+    overrides = [({"daemon": {"signing": signing}}, "command line")] if signing else []
+    settings = load_daemon_settings(args.config, sets, overrides)
+    if settings.daemon.signing.enabled:
+        load_key(settings.daemon.signing)  # a bad key is a clear error (exit 2) before anything starts
     mission = load_mission(args.mission)
     default_record = Path("runs") / f"flight-{time.strftime('%Y%m%d-%H%M%S')}.mcap"
     record = None if args.no_record else Path(args.record or default_record)
@@ -133,6 +138,8 @@ def _cmd_plot(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from offboard.mavlink.signing import add_signing_args
+
     parser = argparse.ArgumentParser(prog="offboard", description=__doc__)
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -159,6 +166,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="override a dotted key, e.g. --set daemon.rate_hz=250")
     p.add_argument("--record", metavar="FILE.mcap", help="flight recording (default: runs/flight-<time>.mcap)")
     p.add_argument("--no-record", action="store_true", help="do not record the flight")
+    add_signing_args(p)
     p.set_defaults(func=_cmd_run)
 
     p = sub.add_parser("demo", help="fly the paper's hover scenario against the embedded mock vehicle (lockstep)")

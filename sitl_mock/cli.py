@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from offboard.conf import ConfigError, to_plain
+from offboard.mavlink.signing import add_signing_args, load_key, signing_overrides
 from offboard.mavlink.url import UrlError
 from offboard.recording.writer import Recorder
 from sitl_mock.config import PERSONALITIES, MockConfig, load_mock_config
@@ -49,6 +50,7 @@ def build_parser() -> argparse.ArgumentParser:
     timing.add_argument("--lockstep", action="store_true", help="advance only as SYSTEM_TIME grants arrive")
     ap.add_argument("--record", metavar="FILE.mcap",
                     help="record links, events and ground truth to MCAP on the simulated clock")
+    add_signing_args(ap)
     return ap
 
 
@@ -65,7 +67,13 @@ def config_from_args(args: argparse.Namespace) -> MockConfig:
         overrides.append(({"time": {"speedup": args.speedup, "lockstep": False}}, "--speedup"))
     if args.lockstep:
         overrides.append(({"time": {"lockstep": True}}, "--lockstep"))
-    return load_mock_config(args.personality, args.vehicle, args.scenario, args.set, overrides)
+    signing = signing_overrides(args)
+    if signing:
+        overrides.append(({"signing": signing}, "command line"))
+    cfg = load_mock_config(args.personality, args.vehicle, args.scenario, args.set, overrides)
+    if cfg.signing.enabled:
+        load_key(cfg.signing)  # a bad key is a configuration error (exit 2) before anything starts
+    return cfg
 
 
 def print_event(ev: MockEvent) -> None:

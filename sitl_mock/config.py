@@ -26,6 +26,7 @@ from typing import Any, Literal
 
 from offboard.conf import CONFIG_DIR, ConfigError, Layers, bounds, build, read_yaml
 from offboard.control.config import ControllerConfig
+from offboard.mavlink.signing import SigningConfig
 from offboard.scenario import controller_layers
 from offboard.vehicle import VehicleParams, vehicle_file
 from sitl_mock.disturbances import DisturbanceSpec
@@ -267,6 +268,8 @@ class MockConfig:
     disturbance: list[DisturbanceSpec]
     battery: BatteryConfig
     link: LinkConfig
+    #: MAVLink 2 signing on every link (:mod:`offboard.mavlink.signing`).
+    signing: SigningConfig
     time: TimeConfig
     faults: FaultsConfig
     guidance: GuidanceConfig

@@ -69,6 +69,7 @@ from typing import TYPE_CHECKING, Any
 from offboard.clock import ManualClock
 from offboard.mavlink.codec import split_frames, x25crc
 from offboard.mavlink.connection import MavConnection
+from offboard.mavlink.signing import configure_signing, load_key
 from offboard.mavlink.transport import Chunk, UdpTransport
 from sitl_mock import telemetry as tm
 from sitl_mock.ardupilot import ArduPilot
@@ -471,6 +472,8 @@ class MockVehicle:
         cfg = self.config.link
         ids = (cfg.system_id, cfg.component_id)
         conns: list[MavConnection] = []
+        signing = self.config.signing
+        key = load_key(signing) if signing.enabled else None  # once, before any socket is opened
         try:
             if cfg.udp_listen is not None:
                 host, port = split_host_port(cfg.udp_listen, "link.udp_listen")
@@ -480,6 +483,8 @@ class MockVehicle:
                 host, port = split_host_port(cfg.tcp, "link.tcp")
                 conns.append(MavConnection(f"tcpin:{_url_host(host)}:{port}", *ids))
             for conn in conns:
+                if key is not None:
+                    configure_signing(conn.codec, key, signing.link_id, signing.require)
                 await conn.open()
         except BaseException:
             for conn in conns:

@@ -21,6 +21,11 @@ daemon:
   geofence:                      # box in the local ENU frame (x east, y north, z up), m
     min_enu_m: [-100.0, -100.0, -2.0]
     max_enu_m: [100.0, 100.0, 50.0]
+  signing:                       # MAVLink 2 signing (offboard/mavlink/signing.py); the key never on the CLI
+    key_file: null               # file with the 32-byte key (raw or 64 hex chars), or
+    key_env: null                # NAME of an environment variable holding it as 64 hex chars
+    link_id: 0                   # link id in outgoing signatures
+    require: false               # drop unsigned / badly signed frames (RADIO_STATUS excepted)
 controller:
   # Rate-output mode: only stage 1 of the attitude backstepping is used (alpha = phi_d_dot - c e),
   # so c on roll/pitch/yaw is the attitude P gain of the cascade; PX4's MC_ROLL_P is 6.5, MC_YAW_P 2.8.

@@ -25,6 +25,11 @@ link:
   system_id: 1
   component_id: 1                # MAV_COMP_ID_AUTOPILOT1 (MAVSDK only discovers compid 1)
   coalesce_frames: true          # frames of one batch of steps share UDP datagrams of <= 1200 B (PX4 packs too)
+signing:                         # MAVLink 2 signing (offboard/mavlink/signing.py); the key never on the CLI
+  key_file: null                 # file with the 32-byte key (raw or 64 hex chars), or
+  key_env: null                  # NAME of an environment variable holding it as 64 hex chars
+  link_id: 0                     # link id in outgoing signatures
+  require: false                 # drop unsigned / badly signed frames (RADIO_STATUS excepted)
 time:
   lockstep: false                # --lockstep: honour SYSTEM_TIME grants (see sitl_mock/vehicle.py)
   speedup: 1.0                   # simulated s per wall s when free-running (1e9: as fast as possible)

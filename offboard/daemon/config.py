@@ -9,6 +9,7 @@ from typing import Any, Literal
 
 from offboard.conf import CONFIG_DIR, ConfigError, Layers, bounds, build, read_yaml
 from offboard.control.config import ControllerConfig
+from offboard.mavlink.signing import SigningConfig
 from offboard.scenario import controller_layers
 from offboard.vehicle import vehicle_file
 
@@ -49,6 +50,7 @@ class DaemonConfig:
     takeoff_timeout_s: float = field(metadata=bounds(gt=0))
     predict_latency: bool
     geofence: Geofence
+    signing: SigningConfig
 
 
 @dataclass(frozen=True)

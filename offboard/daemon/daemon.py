@@ -41,6 +41,7 @@ from offboard.daemon.mission import Mission, MissionRunner
 from offboard.daemon.setpoint import IDLE, RateSetpoint, UnsafeSetpoint, encode, rate_setpoint
 from offboard.daemon.state import StateAssembler
 from offboard.mavlink.connection import MavConnection
+from offboard.mavlink.signing import apply_signing
 from offboard.recording.writer import Recorder
 
 MAV_CMD_COMPONENT_ARM_DISARM = 400
@@ -524,6 +525,7 @@ class OffboardDaemon:
     async def run(self) -> DaemonResult:
         async with MavConnection(self.url, system_id=self.cfg.sysid or 1, component_id=191,
                                  remotes=self.remotes) as conn:
+            apply_signing(conn.codec, self.cfg.signing)
             self.link = VehicleLink(conn, self.cfg.sysid)
             conn.on_message.append(lambda m, ch: self._on_message(m, ch.rx_time_s))
             if self.recorder is not None:

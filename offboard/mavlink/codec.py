@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import collections
 import operator
+import time
 from binascii import crc_hqx
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -145,6 +146,18 @@ class MavCodec:
         self.mav = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
         self.mav.robust_parsing = True
         self.stats = CodecStats()
+        #: Set by :func:`offboard.mavlink.signing.configure_signing`.
+        self.signing_required = False
+        #: Whether the frame pymavlink is decoding right now carries a signature (read by the
+        #: signing module's ``allow_unsigned_callback``, which pymavlink calls for bad signatures too).
+        self.current_frame_signed = False
+        decode = self.mav.decode
+
+        def decode_tracking(msgbuf: bytearray) -> Any:
+            self.current_frame_signed = len(msgbuf) > 2 and msgbuf[0] == 0xFD and bool(msgbuf[2] & 0x01)
+            return decode(msgbuf)
+
+        self.mav.decode = decode_tracking
 
     @property
     def system_id(self) -> int:
@@ -158,6 +171,11 @@ class MavCodec:
         """Pack *msg* as a MAVLink 2 frame with this link's sequence number (and signature)."""
         mav = self.mav
         if mav.signing.sign_outgoing:
+            # MAVLink signing timestamp (10 µs since 2015-01-01): pymavlink adds 1 per frame; keep it
+            # up with the wall clock too (never backwards), so that a peer that restarts accepts us.
+            now = int((time.time() - 1420070400) * 100_000)
+            if now > mav.signing.timestamp:
+                mav.signing.timestamp = now
             frame = bytes(msg.pack(mav))
             mav.seq = (mav.seq + 1) % 256  # pack() itself does not advance the sequence
             mav.total_packets_sent += 1
@@ -278,6 +296,9 @@ class MavCodec:
 
 def _reason(bad: Any) -> str:
     text = str(getattr(bad, "reason", "bad data"))
+    if text == "Invalid signature":  # pymavlink's words for both: tell them apart by the signed flag
+        data = bytes(getattr(bad, "data", b"") or b"")
+        return "bad signature" if len(data) > 2 and data[0] == 0xFD and data[2] & 0x01 else "unsigned"
     if "CRC" in text.upper():
         return "bad CRC"
     if "prefix" in text.lower() or "magic" in text.lower():
