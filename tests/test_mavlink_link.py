@@ -12,12 +12,7 @@ from offboard.mavlink.codec import MavCodec
 from offboard.mavlink.connection import MavConnection
 from offboard.mavlink.transport import Chunk
 from offboard.mavlink.url import Endpoint, UrlError, parse_url
-
-
-def free_port(kind: int = socket.SOCK_DGRAM) -> int:
-    with socket.socket(socket.AF_INET, kind) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
+from sitl_mock.testing import free_port
 
 
 @pytest.mark.parametrize("url,expected", [

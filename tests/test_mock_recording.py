@@ -19,9 +19,9 @@ from collections import Counter
 from pathlib import Path
 from typing import Any
 
-import jsonschema
 import pytest
 from mcap.reader import make_reader
+from mcap_checks import validate_recording
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from offboard.recording import McapRecording, Recorder
@@ -103,19 +103,9 @@ def by_topic(path: Path) -> dict[str, list[Any]]:
 
 def test_channels_and_every_message_validates(flight) -> None:
     path, seen = flight
-    rec = McapRecording(path)
-    validators: dict[str, jsonschema.Draft202012Validator] = {}
-    counts: Counter[str] = Counter()
-    last_log = -1
-    for m in rec.messages():
-        if m.topic not in validators:
-            schema = rec.schema_of(m.topic)
-            assert schema is not None, m.topic
-            validators[m.topic] = jsonschema.Draft202012Validator(schema)
-        validators[m.topic].validate(m.data)
-        counts[m.topic] += 1
-        assert m.log_time_ns >= last_log  # one clock, the simulated one: never backwards
-        last_log = m.log_time_ns
+    # One clock, the simulated one: log times never go backwards.
+    counts, rec = validate_recording(path, monotonic_log_time=True)
+    last_log = max(m.log_time_ns for m in rec.messages())
     assert rec.problems == [] and not rec.truncated
     assert set(counts) == {"/mavlink/in", "/mavlink/out", "/truth/state", "/vehicle/pose", "/tf",
                            "/truth/disturbance", "/events"}

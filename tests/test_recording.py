@@ -15,6 +15,7 @@ from pathlib import Path
 import jsonschema
 import pytest
 from mcap.reader import make_reader
+from mcap_checks import validate_recording
 
 from offboard import __version__
 from offboard.conf import to_plain
@@ -80,16 +81,7 @@ def test_schemas_are_valid_and_foxglove_compatible():
 def test_every_message_validates_against_its_channel_schema(tmp_path, settings):
     path = tmp_path / "all.mcap"
     counts = write_everything(path, settings)
-    rec = McapRecording(path)
-    seen: dict[str, int] = {}
-    validators: dict[str, jsonschema.Draft202012Validator] = {}
-    for m in rec.messages():
-        if m.topic not in validators:
-            schema = rec.schema_of(m.topic)
-            assert schema is not None, m.topic
-            validators[m.topic] = jsonschema.Draft202012Validator(schema)
-        validators[m.topic].validate(m.data)
-        seen[m.topic] = seen.get(m.topic, 0) + 1
+    seen, rec = validate_recording(path)
     assert seen == counts
     # 4 states, 3 of them finite: the pose and the transform only for those.
     assert seen["/vehicle/state"] == 4 and seen["/vehicle/pose"] == 3 and seen["/tf"] == 3

@@ -8,12 +8,11 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import jsonschema
 import pytest
+from mcap_checks import validate_recording
 
 from offboard.cli import main
 from offboard.info import log_info
-from offboard.recording import McapRecording
 from offboard.replay import run_replay
 from offboard.replay.synthetic import write_synthetic_tlog, write_synthetic_ulog
 
@@ -41,16 +40,9 @@ def ulog(tmp_path_factory):
 
 
 def _validate_all(path: Path) -> dict[str, int]:
-    rec = McapRecording(path)
-    counts: dict[str, int] = {}
-    validators: dict[str, jsonschema.Draft202012Validator] = {}
-    for m in rec.messages():
-        if m.topic not in validators:
-            validators[m.topic] = jsonschema.Draft202012Validator(rec.schema_of(m.topic))
-        validators[m.topic].validate(m.data)
-        counts[m.topic] = counts.get(m.topic, 0) + 1
+    counts, rec = validate_recording(path)
     assert rec.problems == []
-    return counts
+    return dict(counts)
 
 
 # -- tlog ---------------------------------------------------------------------------------------

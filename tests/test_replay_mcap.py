@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import json
 
-import jsonschema
 import pytest
+from mcap_checks import validate_recording
 
 from offboard.cli import main
 from offboard.conf import build, to_plain
@@ -62,9 +62,7 @@ def test_same_config_reproduces_every_setpoint_bit_for_bit(flight, tmp_path):
     old = [m.data for m in msgs if m.topic == "/recorded/setpoint"]
     assert len(new) == n.stepped and len(old) == TICKS
     assert not any(m.topic == "/replay/diff" for m in msgs)
-    validators = {t: jsonschema.Draft202012Validator(rec.schema_of(t)) for t in {m.topic for m in msgs}}
-    for m in msgs:
-        validators[m.topic].validate(m.data)
+    validate_recording(out)
 
 
 def test_changed_gain_changes_the_setpoints_and_writes_them_beside(flight, tmp_path):
