@@ -17,7 +17,7 @@ from offboard.control import make_controller
 from offboard.control.types import NonFiniteInputError, Reference
 from offboard.recording.writer import Recorder
 from offboard.scenario import Scenario
-from sitl_mock.disturbances import DisturbanceSet
+from sitl_mock.disturbances import DISTURBANCE_KEYS, DisturbanceSet
 from sitl_mock.paper_plant import PaperPlant
 
 #: A state this far from the target (m) or this fast (m/s, rad/s) counts as diverged.
@@ -88,7 +88,8 @@ def simulate(sc: Scenario, recorder: Recorder | None = None) -> SimResult:
         if reason:
             break
         try:
-            out = ctrl.step(t, plant.state(), ref)
+            st = plant.state()
+            out = ctrl.step(t, st, ref)
         except NonFiniteInputError as exc:
             reason = f"controller rejected the state: {exc}"
             break
@@ -97,11 +98,9 @@ def simulate(sc: Scenario, recorder: Recorder | None = None) -> SimResult:
         sg = out.signals
         d_true = dist.at(t)
         if recorder is not None:
-            st = plant.state()
             recorder.state(t, st)
             recorder.control(t, out, ref)
-            recorder.series(t, "/paper/disturbance", dict(zip(("d_x", "d_y", "d_z", "d_roll", "d_pitch", "d_yaw"),
-                                                              d_true)))
+            recorder.series(t, "/paper/disturbance", dict(zip(DISTURBANCE_KEYS, d_true)))
         rows.append((t, x[0], x[2], x[4], x[1], x[3], x[5], x[6], x[8], x[10], x[7], x[9], x[11],
                      out.thrust_n, ua[0], ua[1], ua[2], out.thrust_norm, *out.body_rates_flu_rad_s,
                      *sg.ref, *d_true, *sg.d_hat, *sg.delta_hat, *sg.e1, *sg.s,

@@ -20,6 +20,8 @@ from typing import Literal
 from offboard.conf import bounds
 
 CHANNEL_NAMES = ("x", "y", "z", "roll", "pitch", "yaw")
+#: Names of the six channel values in recorded series (``/paper/disturbance``, ``/truth/disturbance``).
+DISTURBANCE_KEYS = tuple(f"d_{c}" for c in CHANNEL_NAMES)
 ChannelName = Literal["x", "y", "z", "roll", "pitch", "yaw", "all"]
 
 

@@ -45,6 +45,7 @@ from typing import TYPE_CHECKING
 from offboard import frames
 from offboard.control.thrust_vector import body_rates_to_euler_rates
 from offboard.control.types import VehicleState
+from sitl_mock.disturbances import DISTURBANCE_KEYS as CHANNEL_DISTURBANCE_KEYS
 
 if TYPE_CHECKING:
     from offboard.recording.writer import Recorder
@@ -52,7 +53,7 @@ if TYPE_CHECKING:
 
 TRUTH_TOPIC = "/truth/state"
 DISTURBANCE_TOPIC = "/truth/disturbance"
-DISTURBANCE_KEYS = ("d_x", "d_y", "d_z", "d_roll", "d_pitch", "d_yaw", "wind_x_m_s", "wind_y_m_s", "wind_z_m_s")
+DISTURBANCE_KEYS = (*CHANNEL_DISTURBANCE_KEYS, "wind_x_m_s", "wind_y_m_s", "wind_z_m_s")
 #: "Never" for the next truth sample when nothing is recorded (a plain int compare per step).
 NEVER_US = 1 << 62
 
