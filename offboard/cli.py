@@ -76,11 +76,18 @@ def _bad_input(exc: Exception) -> int:
     return 2
 
 
-def _problems(report: dict[str, object]) -> int:
-    """Warn on stderr about damaged / unusable input; exit code 2 if there was any."""
+def _problems(report: dict[str, object], strict: bool = False) -> int:
+    """Warn on stderr about damaged / unusable input; exit code 2 if there was any.
+
+    ``report["warnings"]`` (a log that ends inside a frame or message) are printed too but count
+    as problems only with *strict* (``--strict``).
+    """
     problems = list(report.get("problems") or [])  # type: ignore[call-overload]
-    for p in problems:
+    warnings = list(report.get("warnings") or [])  # type: ignore[call-overload]
+    for p in warnings + problems:
         print(f"offboard: warning: {p}", file=sys.stderr)
+    if strict:
+        problems += warnings
     if problems:
         print("offboard: the input is damaged or incomplete; whatever could be read was used (exit code 2)",
               file=sys.stderr)
@@ -96,7 +103,7 @@ def _cmd_info(args: argparse.Namespace) -> int:
     except LogError as exc:
         return _bad_input(exc)
     print(info_json(d) if args.json else format_info(d))
-    return _problems(d)
+    return _problems(d, args.strict)
 
 
 def _cmd_replay(args: argparse.Namespace) -> int:
@@ -109,7 +116,7 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     except LogError as exc:
         return _bad_input(exc)
     print(format_summary(report))
-    return _problems(report)
+    return _problems(report, args.strict)
 
 
 def _cmd_plot(args: argparse.Namespace) -> int:
@@ -187,6 +194,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("info", help="channels, counts, duration, configuration, events of a .mcap/.tlog/.ulg")
     p.add_argument("log", metavar="LOG")
     p.add_argument("--json", action="store_true", help="print everything as JSON")
+    p.add_argument("--strict", action="store_true",
+                   help="a log that ends inside a frame/message (truncated) is exit code 2 too, not only a warning")
     p.set_defaults(func=_cmd_info)
 
     p = sub.add_parser("replay", help="replay a recording exactly (.mcap) or run the law open-loop on a .tlog/.ulg")
@@ -199,6 +208,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--gap-s", type=float, default=0.5, help="tlog/ulg: a gap longer than this resets the law")
     p.add_argument("--rate-hz", type=float, default=100.0, help="ulg: rate of the common time base")
     p.add_argument("--sysid", type=int, help="tlog: the vehicle's system id (default: first autopilot heard)")
+    p.add_argument("--strict", action="store_true",
+                   help="a log that ends inside a frame/message (truncated) is exit code 2 too, not only a warning")
     p.set_defaults(func=_cmd_replay)
 
     from offboard.hil.cli import add_parser as add_hil_parser

@@ -114,6 +114,8 @@ def format_info(d: dict[str, Any]) -> str:
             lines += [f"    {m}" for m in d["logged_messages"]]
     for p in d.get("problems", []):
         lines.append(f"  PROBLEM: {p}")
+    for p in d.get("warnings", []):
+        lines.append(f"  WARNING: {p}")
     return "\n".join(lines)
 
 

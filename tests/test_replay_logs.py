@@ -82,16 +82,23 @@ def test_tlog_info_counts_systems_and_types(tlog):
     assert d["message_types"]["ATTITUDE"] == c.attitude + c.other_vehicle_frames + c.before_heartbeat
 
 
-def test_truncated_and_corrupt_tlog_use_what_they_can_and_exit_2(tlog, tmp_path, capsys):
+def test_truncated_and_corrupt_tlog_use_what_they_can(tlog, tmp_path, capsys):
     path, c = tlog
     data = path.read_bytes()
     cut = tmp_path / "cut.tlog"
     cut.write_bytes(data[:len(data) // 2 + 7])
-    assert main(["replay", str(cut), "--out", str(tmp_path / "a" / "r.mcap")]) == 2
-    err = capsys.readouterr().err
-    assert "truncated" in err and "Traceback" not in err
-    r = json.loads((tmp_path / "a" / "replay.json").read_text())
-    assert 0 < r["states"] < c.steppable
+    # Ending inside a frame is a warning (exit 0) — how a log ends whose recorder was not closed —
+    # and exit code 2 with --strict; every complete frame is used either way.
+    for strict, code in ((False, 0), (True, 2)):
+        out = tmp_path / f"a{strict}" / "r.mcap"
+        assert main(["replay", str(cut), "--out", str(out), *(["--strict"] if strict else [])]) == code
+        err = capsys.readouterr().err
+        assert "partial frame at the end" in err and "truncated" in err and "Traceback" not in err
+        r = json.loads((out.parent / "replay.json").read_text())
+        assert 0 < r["states"] < c.steppable
+        assert r["problems"] == [] and len(r["warnings"]) == 1
+    assert main(["info", str(cut)]) == 0 and "WARNING: partial frame" in capsys.readouterr().out
+    assert main(["info", str(cut), "--strict"]) == 2
     bad = bytearray(data)
     bad[len(bad) // 3:len(bad) // 3 + 300] = bytes(range(150)) * 2
     corrupt = tmp_path / "corrupt.tlog"
@@ -152,10 +159,12 @@ def test_ulog_info_and_damaged_copies(ulog, tmp_path, capsys):
     data = path.read_bytes()
     cut = tmp_path / "cut.ulg"
     cut.write_bytes(data[:len(data) // 2 + 5])
-    assert main(["replay", str(cut), "--out", str(tmp_path / "a" / "r.mcap")]) == 2
-    assert "truncated" in capsys.readouterr().err
+    assert main(["replay", str(cut), "--out", str(tmp_path / "a" / "r.mcap")]) == 0  # a warning only
+    assert "partial message at byte" in capsys.readouterr().err
     r = json.loads((tmp_path / "a" / "replay.json").read_text())
-    assert 0 < r["states"] < 568
+    assert 0 < r["states"] < 568 and r["problems"] == [] and "truncated" in r["warnings"][0]
+    assert main(["replay", str(cut), "--strict", "--out", str(tmp_path / "a2" / "r.mcap")]) == 2
+    assert "truncated" in capsys.readouterr().err
     bad = bytearray(data)
     bad[len(bad) // 2:len(bad) // 2 + 400] = bytes(range(200)) * 2
     corrupt = tmp_path / "corrupt.ulg"
@@ -197,11 +206,12 @@ def test_plot_a_replay_writes_the_paper_figures(tlog, tmp_path, capsys):
 def test_real_arducopter_tlog(tmp_path, capsys):
     path = real(REAL_TLOG)
     out = tmp_path / "t" / "replay.mcap"
-    # The file ends 19 bytes into a frame (the recording was cut mid-frame): reported, exit 2, and
+    # The file ends 19 bytes into a frame (its recorder stopped mid-write): a warning, exit 0, and
     # every complete frame is used.
-    assert main(["replay", str(path), "--out", str(out)]) == 2
+    assert main(["replay", str(path), "--out", str(out)]) == 0
     assert "partial frame at the end (19 bytes)" in capsys.readouterr().err
     r = json.loads((out.parent / "replay.json").read_text())
+    assert r["problems"] == [] and len(r["warnings"]) == 1
     assert r["frames_read"] == 76791
     assert r["skipped"] == {"other system 51 (no HEARTBEAT)": 2740, "other system 255 (GCS)": 1759,
                             "bad frame: bad CRC": 1314, "before the vehicle's first HEARTBEAT": 14}
@@ -233,7 +243,7 @@ def test_real_logs_damaged_copies(tmp_path, capsys):
         data = src.read_bytes()
         cut = tmp_path / f"cut{src.suffix}"
         cut.write_bytes(data[:int(len(data) * frac)])
-        assert main(["replay", str(cut), "--out", str(tmp_path / src.suffix[1:] / "r.mcap")]) == 2
+        assert main(["replay", str(cut), "--strict", "--out", str(tmp_path / src.suffix[1:] / "r.mcap")]) == 2
         err = capsys.readouterr().err
         assert "truncated" in err and "Traceback" not in err
         r = json.loads((tmp_path / src.suffix[1:] / "replay.json").read_text())

@@ -2,7 +2,9 @@
 
 :func:`run_replay` picks the format by content (MCAP or ULog magic; else a tlog), runs the
 matching replayer, writes OUT.mcap with the recorder and ``replay.json`` beside it, and returns the
-report. The CLI maps ``report["problems"]`` to exit code 2 (the output is still written).
+report. The CLI maps ``report["problems"]`` to exit code 2 (the output is still written);
+``report["warnings"]`` (a tlog/ULog that ends inside a frame) are printed, exit code 0 unless
+``--strict``.
 Replay outputs are lz4-compressed (faster to write than zstd; Foxglove reads both).
 """
 

@@ -72,12 +72,23 @@ class FrameStats:
         return self.resyncs > 0 or self.truncated_tail_bytes > 0
 
     def problems(self) -> list[str]:
-        out = []
+        """Damage that makes the exit code 2: lost framing inside the log."""
         if self.resyncs:
-            out.append(f"framing lost {self.resyncs} time(s): {self.resync_bytes} bytes skipped (corrupt)")
+            return [f"framing lost {self.resyncs} time(s): {self.resync_bytes} bytes skipped (corrupt)"]
+        return []
+
+    def warnings(self) -> list[str]:
+        """A partial frame at the very end: reported, exit code 0 (2 with ``--strict``).
+
+        A tlog has no end marker and its recorders (QGroundControl, MAVProxy) write it through a
+        buffer, so a log whose recorder was not closed cleanly (power off, kill) ends inside a frame;
+        the bundled real ArduCopter log does. That cannot be told apart from a truncated copy, so it
+        is a warning, not a failure; every complete frame before it is used either way.
+        """
         if self.truncated_tail_bytes:
-            out.append(f"partial frame at the end ({self.truncated_tail_bytes} bytes): truncated")
-        return out
+            return [f"partial frame at the end ({self.truncated_tail_bytes} bytes): truncated — the recorder "
+                    "stopped mid-write or the file was cut; every complete frame before it was used"]
+        return []
 
 
 def _frame_len(data: bytes, j: int) -> int:
@@ -195,7 +206,8 @@ def scan_tlog(path: str | Path) -> dict[str, Any]:
             "duration_s": duration, "start_unix_s": stats.first_us * 1e-6 if stats.first_us else None,
             "message_types": dict(types.most_common()),
             "systems": {str(k): v.as_dict() for k, v in sorted(systems.items())},
-            "problems": stats.problems(), "damaged": stats.damaged}
+            "problems": stats.problems(), "warnings": stats.warnings(),
+            "damaged": stats.damaged}
 
 
 def _position_target(m: Any) -> tuple[Reference | None, bool]:
@@ -326,7 +338,8 @@ def replay_tlog(path: str | Path, settings: DaemonSettings, recorder: Recorder |
         "skipped": dict(skipped.most_common()), "messages_used": dict(used.most_common()),
         "systems": {str(k): v.as_dict() for k, v in sorted(systems.items())},
         "vehicle_setpoints": vehicle_sp, "reboots": asm.reboots,
-        "problems": stats.problems(), "damaged": stats.damaged, **s.as_dict(),
+        "problems": stats.problems(), "warnings": stats.warnings(), "damaged": stats.damaged,
+        **s.as_dict(),
     }
     if target is None:
         report["problems"].append("no autopilot HEARTBEAT in the log: no vehicle to replay")

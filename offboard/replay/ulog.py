@@ -17,9 +17,11 @@ is older than ``gap_s`` is skipped (counted by topic) and the next step after sk
 starts a new segment (a gap: reset, new hold). Conversions are those of :mod:`offboard.frames`,
 as in the daemon's StateAssembler.
 
-**Damage.** pyulog reads what it can; its ``file_corruption`` flag, and a walk of the message
-framing that finds a partial message at the end (truncation), are reported as problems. pyulog's
-own prints are captured and reported instead of being shown.
+**Damage.** pyulog reads what it can; its ``file_corruption`` flag and an unknown message type
+found by a walk of the message framing are problems (exit code 2); a partial message at the end
+(truncation: PX4's logger was not stopped cleanly, or the copy was cut) is a warning (exit code 0,
+2 with ``--strict``), the rule of the tlog reader. pyulog's own prints are captured and reported
+as problems instead of being shown.
 """
 
 from __future__ import annotations
@@ -53,25 +55,30 @@ TOPICS = ["vehicle_attitude", "vehicle_local_position", "vehicle_angular_velocit
           "trajectory_setpoint", "actuator_outputs"]
 
 
-def check_framing(path: str | Path) -> list[str]:
-    """Walk the ULog message framing: a partial message at the end means a truncated file."""
+def check_framing(path: str | Path) -> tuple[list[str], list[str]]:
+    """Walk the ULog message framing: (problems, warnings).
+
+    An unknown message type is corruption (a problem); a partial message at the end means a
+    truncated file (a warning, see the module docstring).
+    """
     data = Path(path).read_bytes()
     i, n = 16, len(data)
+    tail = "truncated — every complete message before it was used"
     while i + 3 <= n:
         size, kind = struct.unpack_from("<HB", data, i)
         if kind not in ULOG_MSG_TYPES:
             return [f"unknown message type {kind:#x} at byte {i} (corrupt): pyulog reads on from the next "
-                    "sync marker, if the log has one after it"]
+                    "sync marker, if the log has one after it"], []
         if i + 3 + size > n:
-            return [f"partial message at byte {i} ({n - i} of {size + 3} bytes): truncated"]
+            return [], [f"partial message at byte {i} ({n - i} of {size + 3} bytes): {tail}"]
         i += 3 + size
     if i != n:
-        return [f"{n - i} stray bytes at the end: truncated"]
-    return []
+        return [], [f"{n - i} stray bytes at the end: {tail}"]
+    return [], []
 
 
-def load_ulog(path: str | Path, topics: list[str] | None = None) -> tuple[Any, list[str]]:
-    """(pyulog.ULog, problems); a file pyulog cannot open at all is a :class:`LogError`."""
+def load_ulog(path: str | Path, topics: list[str] | None = None) -> tuple[Any, list[str], list[str]]:
+    """(pyulog.ULog, problems, warnings); a file pyulog cannot open at all is a :class:`LogError`."""
     from pyulog import ULog
 
     p = Path(path)
@@ -90,16 +97,16 @@ def load_ulog(path: str | Path, topics: list[str] | None = None) -> tuple[Any, l
             ulog = ULog(str(p), topics)
     except Exception as exc:
         raise LogError(f"{p}: pyulog cannot read it: {type(exc).__name__}: {exc}") from None
-    problems = check_framing(p)
+    problems, warnings = check_framing(p)
     if getattr(ulog, "file_corruption", False):
         problems.append("pyulog detected file corruption and skipped the damaged part")
     problems += [f"pyulog: {line.strip()}" for line in printed.getvalue().splitlines() if line.strip()]
-    return ulog, problems
+    return ulog, problems, warnings
 
 
 def scan_ulog(path: str | Path) -> dict[str, Any]:
     """What ``offboard info`` shows for a ULog: topics, counts, duration, system, messages."""
-    ulog, problems = load_ulog(path)
+    ulog, problems, warnings = load_ulog(path)
     topics: dict[str, int] = {}
     t_lo, t_hi = math.inf, -math.inf
     for d in ulog.data_list:
@@ -119,7 +126,8 @@ def scan_ulog(path: str | Path) -> dict[str, Any]:
             "logged_messages": [f"{m.timestamp * 1e-6:.3f} s {m.log_level_str()}: {m.message}"
                                 for m in ulog.logged_messages][:50],
             "dropouts": len(ulog.dropouts), "dropout_ms": int(sum(d.duration for d in ulog.dropouts)),
-            "problems": problems, "damaged": bool(problems)}
+            "problems": problems, "warnings": warnings,
+            "damaged": bool(problems or warnings)}
 
 
 def _dataset(ulog: Any, name: str) -> dict[str, np.ndarray] | None:
@@ -144,7 +152,7 @@ class _Held:
 def replay_ulog(path: str | Path, settings: DaemonSettings, recorder: Recorder | None, *, gap_s: float = 0.5,
                 rate_hz: float = 100.0, clock: list[float] | None = None) -> dict[str, Any]:
     """Open-loop replay of a ULog (module docstring); returns the report (``replay.json``)."""
-    ulog, problems = load_ulog(path, TOPICS)
+    ulog, problems, warnings = load_ulog(path, TOPICS)
     att = _dataset(ulog, "vehicle_attitude")
     pos = _dataset(ulog, "vehicle_local_position")
     if att is None:
@@ -244,7 +252,8 @@ def replay_ulog(path: str | Path, settings: DaemonSettings, recorder: Recorder |
         "body_rates_from": "vehicle_angular_velocity" if rates is not None else "vehicle_attitude",
         "reference_from": ("position setpoint topic" if h_sp is not None else "hold segment start"),
         "position_xy_invalid_steps": invalid_xy, "vehicle_setpoints": vehicle_sp,
-        "problems": problems, "damaged": bool(problems), **s.as_dict(),
+        "problems": problems, "warnings": warnings,
+        "damaged": bool(problems or warnings), **s.as_dict(),
     }
     report["frames_skipped_meaning"] = "grid points without fresh attitude/position/rates"
     if s.states == 0:
