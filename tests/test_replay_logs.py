@@ -6,13 +6,16 @@ Synthetic logs (always) have known content; the real logs in ../shared/logs are 
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 from mcap_checks import validate_recording
 
 from offboard.cli import main
 from offboard.info import log_info
+from offboard.recording.series import recording_series
 from offboard.replay import run_replay
 from offboard.replay.synthetic import write_synthetic_tlog, write_synthetic_ulog
 
@@ -260,3 +263,74 @@ def test_tlog_with_our_setpoints_is_compared_and_the_vehicles_recorded(tmp_path)
     assert r["compared_setpoints"] == r["states"] - 1 and isinstance(r["max_abs_setpoint_diff"], float)
     counts = _validate_all(out)
     assert counts["/vehicle/setpoint"] == c.extra["attitude_target"]
+
+
+# -- logged references (POSITION_TARGET_LOCAL_NED, trajectory_setpoint) ---------------------------
+NO_PREFILTER = ["controller.prefilter.enabled=false"]
+
+def _ref_after(out: Path, t_from_s: float, gap_s: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
+    """(ref rows [x, y, z, yaw] ENU/FLU at or after *t_from_s*, the rows before it), from the
+    replay's signals (replayed with the reference prefilter off, so the law's reference is the
+    logged one as is). Rows in *gap_s* (the data gap and 0.2 s after it, where the first states
+    may come before the first fresh target: the held start of the new segment) are left out."""
+    series, _ = recording_series(out)
+    ref = np.column_stack([series[f"ref_{c}"] for c in ("x", "y", "z", "yaw")])
+    t = series["t_s"]
+    late = (t >= t_from_s) & ~((t >= gap_s[0]) & (t < gap_s[1] + 0.2))
+    return ref[late], ref[t < t_from_s]
+
+
+@pytest.mark.parametrize("mask, yaw_used", [(0b0000_1001_1111_1000, True), (0b0000_1101_1111_1000, False)])
+def test_tlog_position_target_is_the_reference(tmp_path, mask, yaw_used):
+    """The vehicle's POSITION_TARGET_LOCAL_NED (NED x=1, y=2, z=-3, yaw 0.5) becomes the law's
+    reference in ENU/FLU: (2, 1, 3), yaw π/2 − 0.5 — or, with the yaw bit set in type_mask, the
+    vehicle's own yaw; before the first target the reference is the held start."""
+    p = tmp_path / "pt.tlog"
+    c = write_synthetic_tlog(p, position_target=(1, mask, 1.0, 2.0, -3.0, 0.5), position_target_from_s=2.0)
+    out = tmp_path / "o" / "replay.mcap"
+    r = run_replay(p, out=out, sets=NO_PREFILTER)
+    assert r["messages_used"]["POSITION_TARGET_LOCAL_NED"] == c.extra["position_target"] > 0
+    # Vehicle time = t + 1 s in this log (time_boot_ms = 1000 + 1000 t); its data gap is 5.0-6.2 s.
+    late, early = _ref_after(out, 3.0, (6.0, 7.2))
+    assert len(late) > 20 and len(early) > 20
+    np.testing.assert_allclose(late[:, :3], np.tile([2.0, 1.0, 3.0], (len(late), 1)), atol=1e-6)
+    if yaw_used:
+        np.testing.assert_allclose(late[:, 3], math.pi / 2 - 0.5, atol=1e-6)
+    else:
+        series, _ = recording_series(out)
+        late_yaw, _ = _ref_after(out, 3.0, (6.0, 7.2))
+        t = series["t_s"]
+        own = series["yaw_rad"][(t >= 3.0) & ~((t >= 6.0) & (t < 7.4))]
+        np.testing.assert_allclose(late_yaw[:, 3], own, atol=1e-9)
+    assert not np.allclose(early[:, :3], [2.0, 1.0, 3.0])  # the hold, not the target
+
+
+def test_tlog_position_target_in_another_frame_or_without_position_is_not_used(tmp_path):
+    for i, (frame, mask) in enumerate(((8, 0b0000_1001_1111_1000), (1, 0b0000_1001_1111_1111))):
+        p = tmp_path / f"pt{i}.tlog"
+        write_synthetic_tlog(p, position_target=(frame, mask, 1.0, 2.0, -3.0, 0.5))
+        out = tmp_path / f"o{i}" / "replay.mcap"
+        run_replay(p, out=out, sets=NO_PREFILTER)
+        late, _ = _ref_after(out, 3.0, (6.0, 7.2))
+        assert not np.isclose(late[:, :3], [2.0, 1.0, 3.0], atol=1e-3).all(axis=1).any()
+
+
+def test_ulog_trajectory_setpoint_is_the_reference(tmp_path):
+    p = tmp_path / "ts.ulg"
+    c = write_synthetic_ulog(p, trajectory_setpoint=(1.0, 2.0, -3.0, 0.5), trajectory_setpoint_from_s=1.0)
+    out = tmp_path / "o" / "replay.mcap"
+    r = run_replay(p, out=out, sets=NO_PREFILTER)
+    assert r["reference_from"] == "position setpoint topic" and c.trajectory_setpoint > 0
+    t_first = 20.0 + 1.0  # the log's t0_s + the topic's start
+    late, early = _ref_after(out, t_first, (23.0, 23.8))  # the log's gap: 3.0-3.8 s after t0_s
+    assert len(late) > 100 and len(early) > 50
+    np.testing.assert_allclose(late, np.tile([2.0, 1.0, 3.0, math.pi / 2 - 0.5], (len(late), 1)), atol=1e-6)
+    assert not np.allclose(early[:, :3], [2.0, 1.0, 3.0])
+    # yaw NaN (not controlled): the vehicle's own yaw.
+    p2 = tmp_path / "ts2.ulg"
+    write_synthetic_ulog(p2, trajectory_setpoint=(1.0, 2.0, -3.0, math.nan))
+    out2 = tmp_path / "o2" / "replay.mcap"
+    run_replay(p2, out=out2, sets=NO_PREFILTER)
+    series, _ = recording_series(out2)
+    late2 = (series["t_s"] >= t_first) & ~((series["t_s"] >= 23.0) & (series["t_s"] < 24.0))
+    np.testing.assert_allclose(series["ref_yaw"][late2], series["yaw_rad"][late2], atol=1e-6)

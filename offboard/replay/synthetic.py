@@ -69,10 +69,14 @@ class TlogCounts:
 
 def write_synthetic_tlog(path: str | Path, *, duration_s: float = 12.0, att_hz: float = 50.0, pos_hz: float = 20.0,
                          gap: tuple[float, float] = (5.0, 6.2), mode_change_s: float = 8.0, seed: int = 1,
-                         t0_us: int = 1_700_000_000_000_000, with_setpoints: bool = False) -> TlogCounts:
+                         t0_us: int = 1_700_000_000_000_000, with_setpoints: bool = False,
+                         position_target: tuple[int, int, float, float, float, float] | None = None,
+                         position_target_from_s: float = 2.0) -> TlogCounts:
     """Write the synthetic tlog (module docstring) to *path*; return what it contains. With
     *with_setpoints*, also the vehicle's ATTITUDE_TARGET (10 Hz) and an onboard computer's
-    SET_ATTITUDE_TARGET (system 1, component 191, 20 Hz), as a tlog of a flight of ours has them."""
+    SET_ATTITUDE_TARGET (system 1, component 191, 20 Hz), as a tlog of a flight of ours has them.
+    With *position_target* = (coordinate_frame, type_mask, x_m, y_m, z_m, yaw_rad) (NED), also the
+    vehicle's POSITION_TARGET_LOCAL_NED at 10 Hz from *position_target_from_s* on."""
     rng = random.Random(seed)
     veh = MavCodec(1, 1)
     other = MavCodec(2, 1)
@@ -129,6 +133,17 @@ def write_synthetic_tlog(path: str | Path, *, duration_s: float = 12.0, att_hz: 
             n_sat += 1
             t += 0.05
         c.extra.update(attitude_target=n_at, set_attitude_target=n_sat)
+    if position_target is not None:
+        frame, mask, x, y, z, yaw = position_target
+        n_pt = 0
+        t = position_target_from_s
+        while t < duration_s:
+            if not gap[0] <= t < gap[1]:
+                add(t, veh.encode(veh.mav.position_target_local_ned_encode(
+                    int(t * 1e3) + 1000, frame, mask, x, y, z, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, yaw, 0.0)))
+                n_pt += 1
+            t += 0.1
+        c.extra["position_target"] = n_pt
     # GCS heartbeats (MAVLink 1), and the second vehicle's attitude at 10 Hz.
     t = 0.05
     while t < duration_s:
@@ -273,6 +288,8 @@ ULOG_TOPICS: dict[str, list[tuple[str, str, int]]] = {
     "vehicle_status": [("uint64_t", "timestamp", 1), ("uint8_t", "nav_state", 1), ("uint8_t", "arming_state", 1)],
     "vehicle_rates_setpoint": [("uint64_t", "timestamp", 1), ("float", "roll", 1), ("float", "pitch", 1),
                                ("float", "yaw", 1), ("float", "thrust_body", 3)],
+    "trajectory_setpoint": [("uint64_t", "timestamp", 1), ("float", "x", 1), ("float", "y", 1), ("float", "z", 1),
+                            ("float", "yaw", 1)],
 }
 
 
@@ -287,20 +304,26 @@ class UlogCounts:
     rates: int = 0
     rates_setpoint: int = 0
     status: int = 0
+    trajectory_setpoint: int = 0
     duration_s: float = 0.0
     gap: tuple[float, float] = (0.0, 0.0)
 
 
 def write_synthetic_ulog(path: str | Path, *, duration_s: float = 6.0, t0_s: float = 20.0,
-                         gap: tuple[float, float] = (3.0, 3.8), with_attitude: bool = True) -> UlogCounts:
+                         gap: tuple[float, float] = (3.0, 3.8), with_attitude: bool = True,
+                         trajectory_setpoint: tuple[float, float, float, float] | None = None,
+                         trajectory_setpoint_from_s: float = 1.0) -> UlogCounts:
     """A small PX4 ULog of a hovering vehicle: attitude 200 Hz, local position 50 Hz, angular
     velocity 400 Hz, rates setpoint 100 Hz, vehicle_status at 1 Hz (POSCTL → OFFBOARD at half
-    time), no data at all in *gap* (seconds from the start)."""
+    time), no data at all in *gap* (seconds from the start). With *trajectory_setpoint* =
+    (x_m, y_m, z_m, yaw_rad) (NED; NaN = not controlled), also that topic at 10 Hz from
+    *trajectory_setpoint_from_s* on."""
     out = bytearray(b"ULog\x01\x12\x35" + bytes([1]) + struct.pack("<Q", int(t0_s * 1e6)))
     out += _ulog_msg(b"B", bytes(40))
     info_key = b"char[3] sys_name"
     out += _ulog_msg(b"I", bytes([len(info_key)]) + info_key + b"PX4")
-    topics = [t for t in ULOG_TOPICS if with_attitude or t != "vehicle_attitude"]
+    topics = [t for t in ULOG_TOPICS if (with_attitude or t != "vehicle_attitude")
+              and (trajectory_setpoint is not None or t != "trajectory_setpoint")]
     for name in topics:
         fmt = ";".join(f"{t}[{n}] {f}" if n > 1 else f"{t} {f}" for t, f, n in ULOG_TOPICS[name]) + ";"
         out += _ulog_msg(b"F", f"{name}:{fmt}".encode())
@@ -312,12 +335,12 @@ def write_synthetic_ulog(path: str | Path, *, duration_s: float = 6.0, t0_s: flo
     c = UlogCounts(duration_s=duration_s, gap=gap)
     rows: list[tuple[int, str, tuple[Any, ...]]] = []
 
-    def series(name: str, hz: float, row: Any) -> int:
+    def series(name: str, hz: float, row: Any, t_from: float = 0.0) -> int:
         n, k = 0, 0
         while k / hz < duration_s:
             t = k / hz
             k += 1
-            if gap[0] <= t < gap[1]:
+            if gap[0] <= t < gap[1] or t < t_from:
                 continue
             rows.append((int((t0_s + t) * 1e6), name, row(t)))
             n += 1
@@ -333,6 +356,9 @@ def write_synthetic_ulog(path: str | Path, *, duration_s: float = 6.0, t0_s: flo
     c.rates = series("vehicle_angular_velocity", 400.0, lambda t: _truth(t)[3])
     c.rates_setpoint = series("vehicle_rates_setpoint", 100.0, lambda t: (0.01, -0.02, 0.0, 0.0, 0.0, -0.55))
     c.status = series("vehicle_status", 1.0, lambda t: (2 if t < duration_s / 2 else 14, 2))
+    if trajectory_setpoint is not None:
+        c.trajectory_setpoint = series("trajectory_setpoint", 10.0, lambda t: trajectory_setpoint,
+                                       t_from=trajectory_setpoint_from_s)
     rows.sort(key=lambda r: r[0])
     for ts, name, row in rows:
         out += _ulog_msg(b"D", struct.pack("<H", ids[name]) + packers[name].pack(ts, *row))
