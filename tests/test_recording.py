@@ -242,6 +242,35 @@ def test_reader_tolerates_truncated_and_corrupted_files(tmp_path, settings):
     assert got == [x for x in full if x in set(got)]
 
 
+def test_a_channel_defined_in_a_damaged_chunk_is_read_from_the_summary(tmp_path):
+    """A closed file whose chunk defining a channel is damaged: the channel comes from the summary
+    and its messages in the later chunks are still read (a file without a footer cannot do this)."""
+    path = tmp_path / "late.mcap"
+    with Recorder(path, chunk_size=2000) as rec:
+        for k in range(100):
+            rec.event(k * 0.01, "k", str(k))
+        rec.series(1.0, "/late/series", {"x_m": 0.0})  # first defined in a later chunk
+        for k in range(1, 200):
+            rec.series(1.0 + k * 0.01, "/late/series", {"x_m": float(k)})
+    data = path.read_bytes()
+    with open(path, "rb") as fh:
+        reader = make_reader(fh)
+        summary = reader.get_summary()
+        late_id = next(c.id for c in summary.channels.values() if c.topic == "/late/series")
+        defining = next(ci for ci in summary.chunk_indexes if late_id in ci.message_index_offsets)
+    assert defining is not summary.chunk_indexes[-1]
+    bad = bytearray(data)
+    at = defining.chunk_start_offset + defining.chunk_length - 40
+    bad[at:at + 16] = bytes(16)
+    p = tmp_path / "bad.mcap"
+    p.write_bytes(bytes(bad))
+    rec = McapRecording(p)
+    got = [m.data["x_m"] for m in rec.messages(["/late/series"])]
+    assert any("chunk at byte" in x for x in rec.problems)
+    assert not any("unknown channel" in x for x in rec.problems)
+    assert 100 < len(got) < 200 and got[-1] == 199.0 and got == sorted(got)
+
+
 @pytest.mark.parametrize("content, message", [(b"", "empty file"), (b"hello world, not mcap", "bad magic")])
 def test_reader_rejects_non_mcap(tmp_path, content, message):
     from offboard.recording import LogError

@@ -1,8 +1,10 @@
 """Reading MCAP recordings, in write order, tolerating a truncated or damaged file.
 
-The reader streams records from the start of the file and never needs the summary section, so a
+The reader streams records from the start of the file and does not depend on the summary section, so a
 recording cut short by a crash (no summary, a partial last chunk) reads up to its last complete
-chunk. Each record is read whole by its length before it is parsed, so damage inside a record
+chunk. When the file does have a summary (it was closed), its Schema and Channel records are read
+first, so the messages of a channel whose defining chunk is damaged are still read from the chunks
+after it. Each record is read whole by its length before it is parsed, so damage inside a record
 costs that record only: a chunk whose CRC or decompression fails is skipped and reported, and
 reading goes on with the next record. A damaged length field ends the reading there. Everything
 that went wrong is in :attr:`McapRecording.problems`; :attr:`McapRecording.truncated` says the file
@@ -180,6 +182,7 @@ class McapRecording:
         self._schemas: dict[int, Schema] = {}
         self.counts: collections.Counter[str] = collections.Counter()
         self._header_read = False
+        self._summary_read = False
 
     # -- records ----------------------------------------------------------------------------------
     def _records(self, emit_chunks: bool = False, keep: Any = None, report: bool = True) -> Iterator[Any]:
@@ -262,6 +265,47 @@ class McapRecording:
         elif isinstance(record, Header):
             self.header = record
 
+    def _summary_channels(self) -> None:
+        """Schemas and channels from the summary section, if the file ends with a footer that points
+        to one (a closed file); any damage there just leaves it unused (streaming still works)."""
+        if self._summary_read:
+            return
+        self._summary_read = True
+        tail_len = 9 + 20 + 8  # footer record (opcode, length, 2 × u64 + u32) and the closing magic
+        if self.size < 8 + tail_len:
+            return
+        try:
+            with open(self.path, "rb") as fh:
+                fh.seek(self.size - tail_len)
+                tail = fh.read(tail_len)
+                if tail[-8:] != MCAP_MAGIC or tail[0] != Opcode.FOOTER:
+                    return
+                summary_start = int.from_bytes(tail[9:17], "little")
+                end = self.size - tail_len
+                if not 8 < summary_start < end:
+                    return
+                fh.seek(summary_start)
+                data = fh.read(end - summary_start)
+            i, schemas, channels = 0, {}, []
+            while i + 9 <= len(data):
+                op, ln = _REC_HEAD.unpack_from(data, i)
+                if i + 9 + ln > len(data):
+                    break
+                if op in (Opcode.SCHEMA, Opcode.CHANNEL):
+                    rec = _parse(op, data[i + 9:i + 9 + ln])
+                    if isinstance(rec, Schema):
+                        schemas[rec.id] = rec
+                    else:
+                        channels.append(rec)
+                i += 9 + ln
+        except Exception:  # a damaged summary: the streaming pass is the truth
+            return
+        for sid, sc in schemas.items():
+            self._schemas.setdefault(sid, sc)
+        for ch in channels:
+            if ch.id not in self.channels:
+                self._note(ch)
+
     # -- public -----------------------------------------------------------------------------------
     def read_header(self) -> None:
         """Metadata and attachments written before the first chunk (this project writes them there)."""
@@ -297,6 +341,7 @@ class McapRecording:
         self.counts.clear()
         loads = orjson.loads if orjson is not None else json.loads
         keep_cache: dict[int, bool] = {}
+        self._summary_channels()
 
         def keep(cid: int) -> bool:
             k = keep_cache.get(cid)
