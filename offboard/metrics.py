@@ -289,3 +289,26 @@ def mode_metrics(modes: list[str], events: list[tuple[float, str]], failsafes: l
         "failsafe_count": len(failsafes),
         "failsafes": list(failsafes),
     }
+
+
+def event_response_metrics(series: dict[str, np.ndarray], t_event_s: float, t_end_s: float,
+                           tol_m: float = 0.02) -> dict[str, Any]:
+    """The response to one event during a flight (a payload change, a gust) over [t_event_s, t_end_s].
+
+    Error = ‖p − target‖ (ENU, m) against the mission's reference (``target_*`` columns).
+    ``recovery_time_s``: time from the event after which the error stays below *tol_m* until
+    *t_end_s* (None: it never does); ``peak_error_after_event_m`` and the time of the peak after the
+    event; ``rms_error_after_event_m`` over the whole window.
+    """
+    t = series["t_s"]
+    win = (t >= t_event_s - 1e-9) & (t <= t_end_s + 1e-9)
+    if not win.any():
+        return {"event_t_s": float(t_event_s), "recovery_time_s": None, "peak_error_after_event_m": None,
+                "peak_error_time_after_event_s": None, "rms_error_after_event_m": None}
+    err = np.sqrt((series["x_m"] - series["target_x"]) ** 2 + (series["y_m"] - series["target_y"]) ** 2
+                  + (series["z_m"] - series["target_z"]) ** 2)[win]
+    k = int(np.argmax(err))
+    return {"event_t_s": float(t_event_s), "recovery_tol_m": tol_m,
+            "recovery_time_s": settle_time(t[win], err, tol_m, t_from=t_event_s),
+            "peak_error_after_event_m": float(err[k]), "peak_error_time_after_event_s": float(t[win][k] - t_event_s),
+            "rms_error_after_event_m": rms(err)}

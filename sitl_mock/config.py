@@ -245,6 +245,39 @@ class GuidanceConfig:
 
 
 @dataclass(frozen=True, slots=True)
+class PayloadEvent:
+    """A payload picked up (added mass > 0) or dropped (< 0) in flight, at simulated time ``t_s``.
+
+    Give exactly one of ``add_mass_kg`` and ``add_mass_pct``. Events add up: the mass after an event
+    is ``plant.mass_kg`` plus every added mass so far, and must stay > 0. Applied by the vehicle loop
+    at the first physics step boundary at or after ``t_s`` (exactly ``t_s`` when it is a multiple of
+    ``physics_dt_s``); the payload is at rest relative to the body (:meth:`Multirotor.set_payload
+    <sitl_mock.multirotor.Multirotor.set_payload>`): velocity and body rates are continuous.
+    """
+
+    #: Simulated time (the lockstep clock: seconds since boot), s.
+    t_s: float = field(metadata=bounds(ge=0))
+    #: Added mass, kg (negative: a drop).
+    add_mass_kg: float | None = None
+    #: Added mass in percent of the vehicle file's mass ``plant.mass_kg`` (30: +30 %; negative: a drop).
+    add_mass_pct: float | None = None
+    #: Principal inertia (Ixx, Iyy, Izz) FRD of the whole vehicle after the event, kg·m²; null: the
+    #: vehicle file's scaled by (mass after the event) / ``plant.mass_kg``, whatever earlier events set.
+    inertia_kg_m2: tuple[float, float, float] | None = field(default=None, metadata=bounds(gt=0))
+
+    def __post_init__(self) -> None:
+        if (self.add_mass_kg is None) == (self.add_mass_pct is None):
+            raise ValueError("give exactly one of add_mass_kg and add_mass_pct")
+
+    def added_kg(self, nominal_mass_kg: float) -> float:
+        """The added mass in kg, for a vehicle whose file says *nominal_mass_kg*."""
+        if self.add_mass_kg is not None:
+            return self.add_mass_kg
+        assert self.add_mass_pct is not None
+        return nominal_mass_kg * self.add_mass_pct / 100.0
+
+
+@dataclass(frozen=True, slots=True)
 class RecordConfig:
     """What the mock writes when it records (``sitl-mock --record FILE.mcap``, :mod:`sitl_mock.recording`)."""
 
@@ -266,6 +299,8 @@ class MockConfig:
     wind_ned_m_s: Vec3
     #: Shared disturbance models (:mod:`sitl_mock.disturbances`): x, y, z are ENU m/s².
     disturbance: list[DisturbanceSpec]
+    #: Scheduled payload changes (mass picked up / dropped in flight), in increasing ``t_s``.
+    payload: list[PayloadEvent]
     battery: BatteryConfig
     link: LinkConfig
     #: MAVLink 2 signing on every link (:mod:`offboard.mavlink.signing`).
@@ -289,6 +324,25 @@ class MockConfig:
         if getattr(self, self.personality) is None:
             raise ValueError(f"personality {self.personality!r} needs its {self.personality!r} section "
                              f"(config/mock/{self.personality}.yaml)")
+
+    def payload_schedule(self) -> list[tuple[int, float, PayloadEvent]]:
+        """(time µs, payload kg after the event, event) per payload event, the time rounded up to
+        the physics step at or after ``t_s`` (when the vehicle applies it). ValueError (naming
+        ``payload[i]``) when the events are not in increasing time or the mass would reach 0."""
+        dt_us, nominal = self.physics_dt_us, self.plant.mass_kg
+        out: list[tuple[int, float, PayloadEvent]] = []
+        payload_kg, last_t = 0.0, -math.inf
+        for i, ev in enumerate(self.payload):
+            if not ev.t_s > last_t:
+                raise ValueError(f"payload[{i}].t_s: {ev.t_s} s is not after the previous event's {last_t} s "
+                                 "(list the events in increasing time; merge two at one time)")
+            last_t = ev.t_s
+            payload_kg += ev.added_kg(nominal)
+            if not nominal + payload_kg > 0.0:
+                raise ValueError(f"payload[{i}]: the mass after this event would be {nominal + payload_kg:.6g} kg "
+                                 f"(plant.mass_kg {nominal} {payload_kg:+.6g}); it must stay > 0")
+            out.append((-(-round(ev.t_s * 1e6) // dt_us) * dt_us, payload_kg, ev))
+        return out
 
     @property
     def physics_dt_us(self) -> int:
@@ -343,4 +397,9 @@ def load_mock_config(personality: str | None = None, vehicle: str | None = None,
         layers.add({"vehicle": vehicle}, "--vehicle")
     for mapping, source in overrides:
         layers.add(mapping, source)
-    return build(MockConfig, layers.data, layers)
+    cfg = build(MockConfig, layers.data, layers)
+    try:
+        cfg.payload_schedule()
+    except ValueError as exc:
+        raise ConfigError(f"{layers.source_of('payload')}: {exc}") from None
+    return cfg

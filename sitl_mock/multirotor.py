@@ -45,6 +45,18 @@ never sinks below z = 0 and does not bounce (touchdown zeroes velocity and rates
 the ground, or had low thrust (≤ MPC_THR_MIN + 0.3 (hover − MPC_THR_MIN)) with |v_z| < 0.25 m/s,
 |v_xy| < 1.5 m/s and roll/pitch rate < 20°/s, for ``land_detect_time_s``; false as soon as that stops.
 
+**Payload** (:meth:`Multirotor.set_payload`): mass and inertia may change between two steps — a
+payload picked up or dropped. Assumption: the payload is at rest relative to the body when it is
+attached or released (it already moves with the vehicle: a hook, a winch at the end of its travel,
+a release) and sits at the centre of mass, so no impulse acts: linear and angular momentum of the
+part that flies on are conserved with the same v and ω, i.e. **velocity and body rates are
+continuous** and only m and J change (no centre-of-mass shift, no torque). Not modelled: picking a
+payload up off the ground (at rest in the *world*: an inelastic collision, v⁺ = m₀ v⁻ / m₁) and a
+slung load. The motors and their thrust curve are the airframe's (from the vehicle file's nominal
+mass), so after a pick-up the vehicle needs more than ``hover_throttle`` to hover. Disturbance
+channels stay accelerations (force = current m × a); drag is a force, so it decelerates a heavier
+vehicle less.
+
 **Rate loop.** Runs every physics step on the true body rates; its D term uses the angular
 acceleration of the previous step (the mock's gyro is noise-free, so PX4's IMU_DGYRO_CUTOFF filter
 is left out).
@@ -144,8 +156,8 @@ class Multirotor:
     clears the rate integrators and the land detector), so a run is exactly repeatable.
     """
 
-    __slots__ = ("_acc", "_alpha", "_dist", "_k", "_land_s", "_landed", "_motor_cmd", "_on_ground", "_rate",
-                 "_step", "_t0_s", "_torque_sp", "_touchdown_m_s", "_x", "dt_s", "params")
+    __slots__ = ("_acc", "_alpha", "_dist", "_inertia", "_k", "_land_s", "_landed", "_mass_kg", "_motor_cmd",
+                 "_on_ground", "_rate", "_step", "_t0_s", "_torque_sp", "_touchdown_m_s", "_x", "dt_s", "params")
 
     def __init__(self, params: VehicleParams, *, dt_s: float = 0.001, initial: MultirotorState | None = None,
                  disturbances: DisturbanceSet | None = None, t0_s: float = 0.0) -> None:
@@ -164,7 +176,9 @@ class Multirotor:
         keep = math.exp(-dt_s / tau)
         cx, cy, cz = af.drag_coeff_frd_n_per_m_s
         ixx, iyy, izz = params.ixx_kg_m2, params.iyy_kg_m2, params.izz_kg_m2
-        # Constants of the hot path, unpacked in one go by step().
+        self._mass_kg = params.mass_kg
+        self._inertia: Vec3 = (ixx, iyy, izz)
+        # Constants of the hot path, unpacked in one go by step() (mass and inertia: see set_payload).
         self._k = (
             dt_s, 0.5 * dt_s * dt_s, 1.0 / params.mass_kg, params.gravity_m_s2,
             math.sqrt(params.max_thrust_n / (4.0 * b)), f, 1.0 - f,  # ω_max, curve
@@ -181,7 +195,8 @@ class Multirotor:
     def reset(self, state: MultirotorState, t0_s: float | None = None) -> None:
         """Replace the state; clears rate integrators, D-term history, land detector, disturbance noise.
 
-        A state with z ≥ 0 starts resting on the ground (z = 0, levelled, at rest).
+        A state with z ≥ 0 starts resting on the ground (z = 0, levelled, at rest). The mass and
+        inertia (:meth:`set_payload`) are parameters, not state: they are kept.
         """
         vals = (*state.pos_ned_m, *state.vel_ned_m_s, *state.q_ned_frd, *state.omega_frd_rad_s,
                 *state.rotor_rad_s)
@@ -223,6 +238,51 @@ class Multirotor:
         x[3:6] = [0.0, 0.0, 0.0]
         x[6:10] = [math.cos(0.5 * yaw), 0.0, 0.0, math.sin(0.5 * yaw)]
         x[10:13] = [0.0, 0.0, 0.0]
+
+    # ----------------------------------------------------------------------------------- payload
+    def set_payload(self, payload_kg: float, inertia_kg_m2: Vec3 | None = None) -> None:
+        """Fly from now on with *payload_kg* on top of the vehicle file's mass (0: none; < 0: lighter).
+
+        The total mass becomes m = ``params.mass_kg`` + *payload_kg* (must stay > 0) and the principal
+        inertia (FRD, kg·m²) *inertia_kg_m2* if given, else the vehicle file's scaled by m / m_nominal
+        (the payload has the airframe's radii of gyration). Position, velocity, attitude, body rates,
+        rotor speeds, rate-loop state and the clock are untouched: the payload is assumed at rest
+        relative to the body and at its centre of mass when attached or released (see the module
+        docstring), so v and ω are continuous and the next :meth:`step` accelerates with the new
+        m and J. The thrust curve and ω_max stay the airframe's. Kept across :meth:`reset`.
+        """
+        p = self.params
+        mass = p.mass_kg + payload_kg
+        if not (math.isfinite(mass) and mass > 0.0):
+            raise ValueError(f"payload {payload_kg!r} kg leaves a total mass {mass!r} kg; it must stay > 0")
+        if inertia_kg_m2 is None:
+            scale = mass / p.mass_kg
+            inertia = (p.ixx_kg_m2 * scale, p.iyy_kg_m2 * scale, p.izz_kg_m2 * scale)
+        else:
+            ixx, iyy, izz = (float(v) for v in inertia_kg_m2)
+            if not all(math.isfinite(v) and v > 0.0 for v in (ixx, iyy, izz)):
+                raise ValueError(f"inertia_kg_m2 must be three finite values > 0, got {inertia_kg_m2!r}")
+            inertia = (ixx, iyy, izz)
+        ixx, iyy, izz = inertia
+        k = self._k
+        self._k = (*k[:2], 1.0 / mass, *k[3:13], ixx, iyy, izz, 1.0 / ixx, 1.0 / iyy, 1.0 / izz, *k[19:])
+        self._mass_kg = mass
+        self._inertia = inertia
+
+    @property
+    def mass_kg(self) -> float:
+        """Current total mass, kg (the vehicle file's plus the payload)."""
+        return self._mass_kg
+
+    @property
+    def payload_kg(self) -> float:
+        """Current payload, kg: total mass minus the vehicle file's."""
+        return self._mass_kg - self.params.mass_kg
+
+    @property
+    def inertia_kg_m2(self) -> Vec3:
+        """Current principal inertia (Ixx, Iyy, Izz) about body FRD, kg·m²."""
+        return self._inertia
 
     def reset_rate_integral(self) -> None:
         """Clear the rate-loop integrators (PX4 does so while disarmed)."""
@@ -316,9 +376,9 @@ class Multirotor:
 
     @property
     def hover_rotor_rad_s(self) -> float:
-        """Rotor speed at which the four rotors together carry the weight, rad/s."""
+        """Rotor speed at which the four rotors together carry the weight (current mass), rad/s."""
         p = self.params
-        return math.sqrt(p.weight_n / (4.0 * p.thrust_coeff_n_per_rad2_s2))
+        return math.sqrt(self._mass_kg * p.gravity_m_s2 / (4.0 * p.thrust_coeff_n_per_rad2_s2))
 
     @property
     def max_rotor_rad_s(self) -> float:

@@ -27,7 +27,9 @@ chunks), every time on the **simulated clock** (seconds since boot, the mock's `
 ``/truth/disturbance``
     a series at the truth rate: ``d_x, d_y, d_z`` (ENU m/s²) and ``d_roll, d_pitch, d_yaw`` (about
     body FLU, rad/s²) that acted during the last physics step (names as ``/paper/disturbance``), and
-    the constant wind ``wind_x_m_s, wind_y_m_s, wind_z_m_s`` (ENU air velocity).
+    the constant wind ``wind_x_m_s, wind_y_m_s, wind_z_m_s`` (ENU air velocity), and the plant's
+    current total mass ``mass_kg`` (it changes with the config's ``payload`` schedule: a payload is
+    a disturbance of the plant's parameters; events "payload" on ``/events`` say when).
 ``/events``
     every :class:`~sitl_mock.vehicle.MockEvent` (mode, arming, failsafe, lockstep, statustext,
     ekf, ...), with ``kind`` and ``text`` = the event's detail.
@@ -53,7 +55,7 @@ if TYPE_CHECKING:
 
 TRUTH_TOPIC = "/truth/state"
 DISTURBANCE_TOPIC = "/truth/disturbance"
-DISTURBANCE_KEYS = (*CHANNEL_DISTURBANCE_KEYS, "wind_x_m_s", "wind_y_m_s", "wind_z_m_s")
+DISTURBANCE_KEYS = (*CHANNEL_DISTURBANCE_KEYS, "wind_x_m_s", "wind_y_m_s", "wind_z_m_s", "mass_kg")
 #: "Never" for the next truth sample when nothing is recorded (a plain int compare per step).
 NEVER_US = 1 << 62
 
@@ -100,7 +102,7 @@ class MockRecording:
         rec.state(t, truth_vehicle_state(self.phys), topic=TRUTH_TOPIC, pose=True)
         d = self.phys.applied_disturbance
         w = self._wind_enu
-        rec.series(t, DISTURBANCE_TOPIC, dict(zip(DISTURBANCE_KEYS, (*d, *w), strict=True)))
+        rec.series(t, DISTURBANCE_TOPIC, dict(zip(DISTURBANCE_KEYS, (*d, *w, self.phys.mass_kg), strict=True)))
         return (t_us // self.interval_us + 1) * self.interval_us
 
     def inbound(self, t_s: float, data: bytes, datagram: bool) -> None:

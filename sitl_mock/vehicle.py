@@ -9,9 +9,10 @@ ArduPilot), telemetry streams and one or more MAVLink links, run on asyncio.
 is kept as an integer number of microseconds, published on :attr:`MockVehicle.clock` (a
 :class:`~offboard.clock.ManualClock`, so tests and the CLI can wait in simulated time: the loop stops
 exactly at a sleeper's deadline). Per step, in order: the personality's command for the step → one
-physics step → the personality's timers and failsafes at the new time → delayed packets due →
-telemetry due at that time (streams at exact multiples of their interval). A batch of steps ends
-with its frames packed into as few datagrams per link as fit (``link.coalesce_frames``).
+physics step → payload changes due at the new time (``payload`` in the config: the mass from that
+step boundary on, event "payload") → the personality's timers and failsafes at the new time →
+delayed packets due → telemetry due at that time (streams at exact multiples of their interval).
+A batch of steps ends with its frames packed into as few datagrams per link as fit (``link.coalesce_frames``).
 
 *Free-running*: simulated time follows wall time × ``time.speedup`` (a huge speedup = as fast as the
 CPU allows), in batches of ``time.max_batch_steps`` steps with a yield to the event loop after each
@@ -96,7 +97,8 @@ _SYSTEM_TIME_CRC_EXTRA = 137  #: pymavlink MAVLink_system_time_message.crc_extra
 
 @dataclass(frozen=True, slots=True)
 class MockEvent:
-    """Something that changed: ``mode``, ``arming``, ``failsafe``, ``lockstep``, ``statustext``, ``ekf``..."""
+    """Something that changed: ``mode``, ``arming``, ``failsafe``, ``lockstep``, ``statustext``, ``ekf``,
+    ``payload``..."""
 
     t_s: float  #: simulated time
     kind: str
@@ -114,6 +116,8 @@ class TruthState:
     omega_frd_rad_s: Vec3
     landed: bool
     on_ground: bool
+    #: Current total mass (the vehicle file's plus the payload, see ``payload`` in the config), kg.
+    mass_kg: float
 
 
 @dataclass(frozen=True)
@@ -357,6 +361,10 @@ class MockVehicle:
         #: Simulated time of the next ground-truth sample, µs (never without a recorder).
         self._truth_next_us = self._rec.first_due_us() if self._rec is not None else NEVER_US
         self._t_us = 0
+        #: Payload changes as (time µs, payload kg after it, event), and the next one's time.
+        self._payload = config.payload_schedule()
+        self._payload_i = 0
+        self._payload_next_us = self._payload[0][0] if self._payload else NEVER_US
         self.links: list[Link] = []
         self.personality: Autopilot = Px4(self) if config.personality == "px4" else ArduPilot(self)
         # Lockstep state.
@@ -405,7 +413,7 @@ class MockVehicle:
     def truth(self) -> TruthState:
         p = self.physics
         return TruthState(self.sim_time_s, p.pos_ned_m, p.vel_ned_m_s, p.q_ned_frd, p.omega_frd_rad_s, p.landed,
-                          p.on_ground)
+                          p.on_ground, p.mass_kg)
 
     @property
     def counters(self) -> MockCounters:
@@ -493,6 +501,8 @@ class MockVehicle:
         self.links = [Link(self, conn, i) for i, conn in enumerate(conns)]
         self._grant_event = asyncio.Event()
         self.record("mode", self.mode)
+        if self._t_us >= self._payload_next_us:
+            self._apply_payload(self._t_us)
         if self._t_us >= self._truth_next_us:
             self._truth_next_us = self._record_truth(self._t_us)
         self._emit(0)
@@ -530,11 +540,25 @@ class MockVehicle:
             phys.step(0.0, (0.0, 0.0, 0.0), self._wind)
         self._t_us += self.dt_us
         t = self._t_us
+        if t >= self._payload_next_us:
+            self._apply_payload(t)
         pers.update(t)
         if t >= self._truth_next_us:
             self._truth_next_us = self._record_truth(t)
         self.clock.advance(t / 1_000_000)  # exactly rounded: 100000 µs is 0.1 s, not 0.09999999999999999
         self._emit(t)
+
+    def _apply_payload(self, t_us: int) -> None:
+        """Apply every payload event due at *t_us* (the mass from this step boundary on)."""
+        sched, phys = self._payload, self.physics
+        while self._payload_i < len(sched) and sched[self._payload_i][0] <= t_us:
+            _, payload_kg, ev = sched[self._payload_i]
+            before = phys.mass_kg
+            phys.set_payload(payload_kg, ev.inertia_kg_m2)
+            self._payload_i += 1
+            self.record("payload", f"{phys.mass_kg - before:+.2f} kg at {t_us * 1e-6:.3f} s "
+                                   f"(mass {phys.mass_kg:.3f} kg)")
+        self._payload_next_us = sched[self._payload_i][0] if self._payload_i < len(sched) else NEVER_US
 
     def _record_truth(self, t_us: int) -> int:
         assert self._rec is not None

@@ -13,6 +13,9 @@ home:                            # PX4 SITL's default home (Zurich, PX4_HOME_LAT
   alt_amsl_m: 488.0
 wind_ned_m_s: [0.0, 0.0, 0.0]    # constant air velocity, NED m/s
 disturbance: []                  # shared disturbance models (sitl_mock/disturbances.py); x, y, z in ENU m/s^2
+payload: []                      # in-flight mass changes on the simulated clock, in increasing t_s, e.g.
+                                 #   [{t_s: 25.0, add_mass_pct: 30.0}] or [{t_s: 25.0, add_mass_kg: 0.6}]
+                                 #   (negative: a drop; optional inertia_kg_m2 [Ixx, Iyy, Izz] after it)
 battery:                         # reported only; it never drains
   cells: 4
   cell_voltage_v: 4.0

@@ -1,16 +1,32 @@
-# 30 % heavier vehicle than the controller believes (2.6 kg flown, 2.0 kg modelled), from take-off on.
-# (The issue's mid-flight +30 % mass change needs the mock to change mass at run time; its API has no
-# such call, so this is the static form: the observer must absorb a 30 % thrust deficit.)
+# Issue 6: payload mass change mid-flight. The paper hover (cos(0.5 t) on x, y, z) is flown with the
+# nominal 2.0 kg (what the controller's model believes too); at t = 30.5 s simulated the mock picks up
+# +30 % (0.6 kg, at rest relative to the body: velocity continuous, inertia scaled with the mass). At
+# the old hover thrust that is a step of g (1 - m0/m1) = 2.26 m/s^2 downwards, 2.47 m/s^2 at this
+# time (u1 carries g - d_z with d_z = cos(15.25) = -0.91): the observer must absorb it in flight.
+# Timing (measured, lockstep, robust controller): the point is reached at 9.9 s (px4) / 15.1 s
+# (ardupilot) and the hold ends 25 s later, so at 30.5 s both have settled for > 15 s and the metrics'
+# window (the last 10 s of the hold: [24.9, 34.9] s px4, [30.1, 40.1] s ardupilot) holds the change
+# and its whole transient on both personalities (px4: 4.4 s of hold after it; ardupilot: 9.6 s).
+# A recovery time after the change is not a metric of the harness yet (settle_time_s counts from the
+# switch into offboard, so the payload transient, if it leaves the 5 cm band, moves it to ~t_change):
+# measured by hand from series.npz, the error is back inside 5 cm 0.69 s and 2 cm 1.13 s after it.
 name: payload-30pct
-description: Paper hover point under cos(0.5 t), mock plant mass 2.6 kg, controller model 2.0 kg.
+description: >
+  Paper hover point under cos(0.5 t); +30 % mass (0.6 kg) picked up at t = 30.5 s, mid-hold, with the
+  controller still modelling 2.0 kg.
 mission: paper-hover
 mock:
-  plant: {mass_kg: 2.6}
   disturbance:
     - {kind: cosine, channels: [x, y, z], amplitude: 1.0, omega_rad_s: 0.5}
+  payload:
+    - {t_s: 30.5, add_mass_pct: 30.0}
 criteria:
-  mission_complete: {equals: true, why: "the point was reached and held"}
-  settle_time_s: {max: 15.0, why: "the daemon issue's settle bound"}
-  rms_position_error_m: {max: 0.03, why: "the daemon issue's 3 cm bound with the unmodelled payload"}
+  mission_complete: {equals: true, why: "the point was reached and held 25 s, the payload picked up during the hold"}
+  max_position_error_last_10s_m: {max: 0.08, why: "the payload transient's peak, in the window on both personalities: measured 61.1 mm (px4 and ardupilot, 0.46 s after the change) vs 9.9 mm before it; +30 % margin"}
+  rms_position_error_m: {max: 0.03, why: "the daemon issue's 3 cm RMS bound still holds with the change inside the last 10 s: measured 16.4 mm px4, 16.7 mm ardupilot (6.6 mm without payload)"}
+  final_position_error_m: {max: 0.02, why: "recovered by the end of the hold (>= 4.4 s after the change; 2 cm reached after 1.13 s): measured 12.6 mm px4, 9.6 mm ardupilot, the cosine's own level (9.8 / 7.4 mm without payload)"}
+  final_yaw_error_rad: {min: -0.01, max: 0.01, why: "10 mrad, as paper-hover: a centred payload exerts no yaw torque"}
   max_commanded_tilt_rad: {max: 0.5237, why: "the 30 deg tilt limit is never commanded past"}
-  landed: {equals: true, why: "the flight ends on the ground"}
+  max_tilt_rad: {max: 0.576, why: "as paper-hover: the airframe overshoots the 30 deg command by at most 3 deg (the take-off step; the payload adds no tilt)"}
+  landed: {equals: true, why: "the mock's own AUTO.LAND / LAND (tuned for 2.0 kg) brings the 2.6 kg vehicle down"}
+  disarmed: {equals: true, why: "and disarms"}
