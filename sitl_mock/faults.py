@@ -13,6 +13,10 @@ time keep their order.
 
 The injector is generic over the packet type (``bytes`` outbound, a transport ``Chunk`` inbound);
 ``deliver`` receives each packet when it is due and ``corrupt`` returns a damaged copy.
+
+:class:`BootClockReset` is a fault of the vehicle's clock rather than of a link: from a simulated
+time on, every timestamp since boot the vehicle sends restarts from 0 — what a receiver sees when
+the autopilot reboots — while the process, its physics and its lockstep clock run on.
 """
 
 from __future__ import annotations
@@ -23,6 +27,8 @@ import random
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Generic, TypeVar
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from sitl_mock.config import DirectionFaults
 
@@ -142,3 +148,52 @@ class FaultInjector(Generic[P]):
     @property
     def next_release_us(self) -> int | None:
         return self._queue[0][0] if self._queue else None
+
+
+#: ``time_usec`` below this (µs) counts as time since boot; above, it is Unix time and left alone.
+_BOOT_USEC_LIMIT = 10**12
+
+
+class BootClockReset:
+    """From simulated time *at_s* on, the ``time_boot_ms`` (and since-boot ``time_usec``) of every
+    frame a :class:`~sitl_mock.vehicle.MockVehicle` sends is reported as ``t - at_s``: the vehicle's
+    boot clock jumps back to 0 without a restart. Lockstep end-of-frame markers (the clock the
+    controller grants, not telemetry) are left alone. ``install(vehicle)`` after the vehicle started;
+    ``rewritten`` counts the frames changed."""
+
+    def __init__(self, at_s: float) -> None:
+        self.at_us = round(at_s * 1e6)
+        self.rewritten = 0
+        self._mav = mavlink.MAVLink(None)
+        self._mav.robust_parsing = True
+
+    def install(self, vehicle: object) -> None:
+        for link in vehicle.links:  # type: ignore[attr-defined]
+            send = link.send_frame
+
+            def shifted(frame: bytes, _send: Callable[[bytes], None] = send) -> None:
+                now_us = vehicle.t_us  # type: ignore[attr-defined]
+                _send(self.rewrite(frame, now_us - self.at_us) if now_us >= self.at_us else frame)
+
+            link.send_frame = shifted  # the streams call it per frame; commands' replies through the interceptor
+            link.conn.tx_interceptor = shifted
+
+    def rewrite(self, frame: bytes, since_reset_us: int) -> bytes:
+        """*frame* (one unsigned MAVLink 2 frame) with its since-boot times replaced (new CRC)."""
+        mav = self._mav
+        try:
+            msg = mav.decode(bytearray(frame))
+        except Exception:
+            return frame
+        changed = False
+        if "time_boot_ms" in msg.get_fieldnames():
+            msg.time_boot_ms = max(0, since_reset_us // 1000)
+            changed = True
+        if "time_usec" in msg.get_fieldnames() and 0 < msg.time_usec < _BOOT_USEC_LIMIT:
+            msg.time_usec = max(0, since_reset_us)
+            changed = True
+        if not changed:
+            return frame
+        self.rewritten += 1
+        mav.seq, mav.srcSystem, mav.srcComponent = frame[4], frame[5], frame[6]
+        return bytes(msg.pack(mav))

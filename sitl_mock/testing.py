@@ -5,19 +5,25 @@
 * :func:`mock_config` — the mock's configuration on free ports, with ``--set`` style overrides;
 * :class:`Gcs` — a minimal ground station on :class:`~offboard.mavlink.connection.MavConnection`:
   commands with their COMMAND_ACK, setpoints, parameters, and a setpoint stream paced in the
-  vehicle's *simulated* time.
+  vehicle's *simulated* time;
+* :func:`junk_datagrams` / :class:`Flooder` — unrelated traffic for load tests: valid frames from
+  other systems and other components, frames with a bad CRC or an unknown message id, random
+  bytes; sent in bursts paced in simulated time.
 """
 
 from __future__ import annotations
 
 import asyncio
+import collections
 import contextlib
+import random
 import socket
 from collections.abc import Sequence
 from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from offboard.mavlink.codec import MavCodec
 from offboard.mavlink.connection import MavConnection
 from sitl_mock.config import MockConfig, load_mock_config
 
@@ -193,3 +199,124 @@ class LockstepController:
                     data = codec.encode(mav.set_attitude_target_encode(0, ts, tc, 128, [1.0, 0.0, 0.0, 0.0],
                                                                        *rates, thrust)) + data
                 gcs.conn.transport.send(data)
+
+
+#: Kinds of junk :func:`junk_datagrams` makes (each datagram holds frames of one kind).
+JUNK_KINDS = ("other_system", "other_component", "bad_crc", "unknown_id", "garbage")
+
+
+def junk_datagrams(n: int, seed: int = 0, vehicle: tuple[int, int] = (1, 1),
+                   max_frames: int = 8, system_time: bool = True) -> list[tuple[str, int, bytes]]:
+    """*n* datagrams of unrelated traffic as ``(kind, frames, data)``, reproducible from *seed*.
+
+    * ``other_system``: valid frames from systems other than ``vehicle[0]`` — an autopilot HEARTBEAT,
+      ATTITUDE, LOCAL_POSITION_NED (far from the vehicle's), SYSTEM_TIME (a far-future time; not with
+      ``system_time=False``, e.g. towards a lockstep mock, which takes any SYSTEM_TIME as a grant), STATUSTEXT;
+    * ``other_component``: the vehicle's system id from a camera / companion component, ATTITUDE,
+      LOCAL_POSITION_NED and ODOMETRY with wrong values;
+    * ``bad_crc``: the vehicle's own ids, ATTITUDE with a wrong checksum;
+    * ``unknown_id``: the vehicle's own ids, well-formed frames of unassigned message ids;
+    * ``garbage``: random bytes (counted as one "frame").
+    """
+    rng = random.Random(seed)
+    sysid, compid = vehicle
+    codecs: dict[tuple[int, int], MavCodec] = {}
+
+    def codec(s: int, c: int) -> MavCodec:
+        if (s, c) not in codecs:
+            codecs[(s, c)] = MavCodec(s, c)
+        return codecs[(s, c)]
+
+    def telemetry(mav: Any, t_ms: int) -> Any:
+        pick = rng.randrange(3)
+        if pick == 0:
+            return mav.attitude_encode(t_ms, 1.0, -1.0, 3.0, 5.0, 5.0, 5.0)
+        if pick == 1:
+            return mav.local_position_ned_encode(t_ms, 50.0, -50.0, -40.0, 9.0, 9.0, 9.0)
+        return mav.odometry_encode(t_ms * 1000, 1, 12, 50.0, 50.0, -40.0, [0.0, 1.0, 0.0, 0.0], 9.0, 9.0, 9.0,
+                                   0.0, 0.0, 0.0, [float("nan")] * 21, [float("nan")] * 21)
+
+    out: list[tuple[str, int, bytes]] = []
+    for _ in range(n):
+        kind = JUNK_KINDS[rng.randrange(len(JUNK_KINDS))]
+        if kind == "garbage":
+            out.append((kind, 1, rng.randbytes(rng.randrange(8, 260))))
+            continue
+        k = rng.randrange(1, max_frames + 1)
+        frames = []
+        for _ in range(k):
+            t_ms = rng.randrange(0, 10**9)
+            if kind == "other_system":
+                c = codec(rng.choice([s for s in (2, 3, 42, 200, 254) if s != sysid]), 1)
+                mav = c.mav
+                pick = rng.randrange(4)
+                if pick == 1 and not system_time:
+                    pick = 3
+                msg = (mav.heartbeat_encode(2, 12, 0x9D, 393216, 4) if pick == 0 else
+                       mav.system_time_encode(0, t_ms) if pick == 1 else
+                       mav.statustext_encode(2, b"junk from another system") if pick == 2 else telemetry(mav, t_ms))
+                frames.append(c.encode(msg))
+            elif kind == "other_component":
+                c = codec(sysid, rng.choice([100, 154, 191, 197]))
+                frames.append(c.encode(telemetry(c.mav, t_ms) if rng.random() < 0.8 else
+                                       c.mav.heartbeat_encode(18, 8, 0, 0, 4)))
+            elif kind == "bad_crc":
+                c = codec(sysid, compid)
+                f = bytearray(c.encode(c.mav.attitude_encode(t_ms, 1.0, -1.0, 3.0, 5.0, 5.0, 5.0)))
+                f[-1] ^= 0x5A
+                frames.append(bytes(f))
+            else:  # unknown_id: a MAVLink 2 frame whose id no dialect assigns (CRC arbitrary)
+                payload = rng.randbytes(rng.randrange(1, 40))
+                msg_id = rng.randrange(60_000, 2**24)
+                frames.append(bytes((0xFD, len(payload), 0, 0, rng.randrange(256), sysid, compid))
+                              + msg_id.to_bytes(3, "little") + payload + rng.randbytes(2))
+        out.append((kind, k, b"".join(frames)))
+    return out
+
+
+class Flooder:
+    """Sends junk (:func:`junk_datagrams`) to a UDP *target*: ``frames_per_burst`` frames per burst,
+    one burst every *period_s* of a (simulated) *clock* in :meth:`run`. ``sent`` counts frames per
+    kind, ``datagrams`` the datagrams handed to the kernel (a full socket buffer drops the rest)."""
+
+    def __init__(self, target: tuple[str, int], frames_per_burst: int, seed: int = 0,
+                 vehicle: tuple[int, int] = (1, 1), pool: int = 4000, system_time: bool = True) -> None:
+        self.target = target
+        self.frames_per_burst = frames_per_burst
+        self._pool = junk_datagrams(pool, seed, vehicle, system_time=system_time)
+        self._i = 0
+        self.sent: collections.Counter[str] = collections.Counter()
+        self.datagrams = 0
+        self.send_errors = 0
+        self.bursts = 0
+        self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self._sock.setblocking(False)
+
+    def burst(self) -> int:
+        """Send one burst now; returns the frames sent."""
+        frames = 0
+        pool, sock = self._pool, self._sock
+        while frames < self.frames_per_burst:
+            kind, k, data = pool[self._i]
+            self._i = (self._i + 1) % len(pool)
+            try:
+                sock.sendto(data, self.target)
+            except OSError:
+                self.send_errors += 1
+                continue
+            self.sent[kind] += k
+            self.datagrams += 1
+            frames += k
+        self.bursts += 1
+        return frames
+
+    async def run(self, clock: Any, period_s: float, until_s: float | None = None) -> None:
+        """Burst every *period_s* of *clock* (e.g. ``MockVehicle.clock``) until *until_s* or cancelled."""
+        t = clock.now()
+        while until_s is None or t < until_s:
+            self.burst()
+            t += period_s
+            await clock.sleep_until(t)
+
+    def close(self) -> None:
+        self._sock.close()

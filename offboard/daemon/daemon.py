@@ -17,12 +17,21 @@ Safety (each ends the law; the daemon then asks for ``handover`` and confirms it
 before it stops streaming, so the vehicle is never left in offboard without setpoints): telemetry
 older than ``stale_after_s``, a mode change by someone else (then it only stops commanding), the
 geofence, a controller error or a non-finite setpoint, a vehicle reboot, SIGINT/SIGTERM.
+
+Unrelated traffic: once connected, only the target's autopilot (its system id, component 1) is
+decoded; frames from any other source are dropped by the codec after reading their header and
+counted (``MavCodec.accept_sources``). Each newly seen foreign system is logged once ("ignoring
+MAVLink from system N"), the first bad frame once, and the link's counters (filtered by system, bad
+frames by reason, queue peak and bound, drops in the transport, the kernel and the subscriptions,
+telemetry out of order / duplicated) are in :attr:`DaemonResult.link_stats` and, at the end, in one
+``link`` event (so in the recording). Before the target is known, only lockstep markers are used.
 """
 
 from __future__ import annotations
 
 import asyncio
 import contextlib
+import json
 import math
 import statistics
 import time
@@ -51,6 +60,7 @@ MSG_ATTITUDE = 30
 MSG_LOCAL_POSITION_NED = 32
 MSG_EXTENDED_SYS_STATE = 245
 MSG_SYS_STATUS = 1
+MSG_SYSTEM_TIME = 2
 GUID_OPTIONS_THRUST = 8
 MAV_PARAM_TYPE_INT32 = 6
 ACCEPTED = 0
@@ -66,6 +76,9 @@ class LoopStats:
     latencies_s: list[float] = field(default_factory=list)
     ticks: int = 0
     wall_start_s: float = field(default_factory=time.monotonic)
+    #: Wall clock only: each setpoint's send time minus its tick's scheduled time, s (and the period).
+    lateness_s: list[float] = field(default_factory=list)
+    period_s: float = 0.0
 
     def summary(self) -> dict[str, float | None]:
         def pct(xs: list[float], q: float) -> float | None:
@@ -81,6 +94,9 @@ class LoopStats:
             "jitter_ms": statistics.pstdev(self.periods_s) * 1e3 if len(self.periods_s) > 1 else None,
             "latency_p50_ms": (pct(self.latencies_s, 0.5) or 0.0) * 1e3 if self.latencies_s else None,
             "latency_p99_ms": (pct(self.latencies_s, 0.99) or 0.0) * 1e3 if self.latencies_s else None,
+            "lateness_p99_ms": (pct(self.lateness_s, 0.99) or 0.0) * 1e3 if self.lateness_s else None,
+            "lateness_max_ms": max(self.lateness_s) * 1e3 if self.lateness_s else None,
+            "late_setpoints": float(sum(x > self.period_s for x in self.lateness_s)) if self.lateness_s else None,
         }
 
 
@@ -152,6 +168,9 @@ class OffboardDaemon:
         self.link_open = asyncio.Event()
         self._takeoff_done = False
         self._takeoff_t0: float | None = None
+        self._ignored_systems: set[int] = set()
+        self._bad_logged = False
+        self._reboots_logged = 0
 
     # -- small helpers ------------------------------------------------------------------------
     def _now_vehicle(self) -> float:
@@ -172,6 +191,8 @@ class OffboardDaemon:
         return t if math.isfinite(t) else 0.0
 
     def _on_message(self, msg: Any, rx: float) -> None:
+        if self.link.target_system is None and msg.get_msgId() != MSG_SYSTEM_TIME:
+            return  # not connected yet: nothing to tell whose telemetry this is (lockstep markers aside)
         if not self.link.from_target(msg):
             return
         what = self.assembler.update(msg, rx)
@@ -415,7 +436,7 @@ class OffboardDaemon:
 
     async def _loop(self) -> None:
         """Tick at the loop rate until the flight is over; commands run elsewhere, never in here."""
-        period = self.period_s
+        period = self.stats.period_s = self.period_s
         t_next = (math.floor(self.vehicle_time_s / period + 1e-9) + 1) * period
         wall = WallClock()
         wall_next = time.monotonic()
@@ -436,15 +457,55 @@ class OffboardDaemon:
             self._last_tick_wall = now
             self.stats.ticks += 1
             self._tick(t_s)
+            sending = self._streaming
             self._send_setpoint(t_s)
+            if sending and not self.lockstep:
+                self.stats.lateness_s.append(time.monotonic() - wall_next)
             t_next += period
             if self.lockstep:
                 self._grant(t_next)
             await asyncio.sleep(0)
 
+    def _note_link_drops(self) -> None:
+        """Log each newly filtered source system and the first bad frame, once (per tick: cheap)."""
+        st = self.link.conn.codec.stats
+        if len(st.filtered_by_system) != len(self._ignored_systems):
+            target = self.link.target_system
+            for sysid in sorted(set(st.filtered_by_system) - self._ignored_systems):
+                self._ignored_systems.add(sysid)
+                self.event(f"ignoring MAVLink from other components of system {sysid} (only the autopilot, "
+                           "component 1, is followed)" if sysid == target else
+                           f"ignoring MAVLink from system {sysid} (following system {target})", "link")
+        if st.frames_bad and not self._bad_logged:
+            self._bad_logged = True
+            first = next(iter(st.bad_reasons), "?")
+            self.event(f"dropping bad frames (first: {first}); counted per reason", "link")
+
+    def link_counters(self) -> dict[str, Any]:
+        """What the inbound path dropped and why, and how long its queues got (see the module doc)."""
+        conn = self.link.conn
+        tr = conn.transport
+        kernel = getattr(tr, "kernel_drops", None)
+        a = self.assembler.stats
+        return {"other_system": self.link.stats.other_system + conn.codec.stats.filtered,
+                "filtered_by_system": dict(conn.codec.stats.filtered_by_system),
+                "codec_bad": dict(conn.codec.stats.bad_reasons),
+                "dropped_in": tr.stats.dropped_in, "queue_peak": tr.stats.queue_peak, "queue_max": tr.queue_max,
+                "kernel_drops": kernel() if kernel is not None else None,
+                "subscription_dropped": conn.subscription_dropped,
+                "telemetry_out_of_order": a.stale_order, "telemetry_duplicates": a.duplicates,
+                "telemetry_redundant": a.redundant,
+                "telemetry_non_finite": dict(a.non_finite)}
+
     def _tick(self, t_s: float) -> None:
         self._t_tick = t_s
         a = self.assembler
+        self._note_link_drops()
+        if a.reboots != self._reboots_logged:
+            self._reboots_logged = a.reboots
+            before, after = a.last_reboot_jump_s or (math.nan, math.nan)
+            self.event(f"vehicle clock went back from {before:.3f} s to {after:.3f} s: taken as a reboot, "
+                       "the state from before it is forgotten")
         if self.recorder is not None:
             self.recorder.tick(t_s, a.state_time_s, self.phase, target_system=self.link.target_system)
         if self.phase == "flying":
@@ -545,6 +606,8 @@ class OffboardDaemon:
                     with contextlib.suppress(asyncio.CancelledError):
                         await bootstrap
             conn.mav.srcSystem = self.link.target_system  # a companion shares the vehicle's sysid
+            # From now on only the target's autopilot is decoded; the rest is dropped at its header.
+            conn.codec.accept_sources = frozenset({(self.link.target_system, self.link.target_component)})
             detected = kind_from_heartbeat(int(hb.autopilot))
             if self.cfg.autopilot != "auto":
                 self.kind = self.cfg.autopilot
@@ -594,12 +657,10 @@ class OffboardDaemon:
                 with contextlib.suppress(asyncio.CancelledError, Exception):
                     await loop
                 await self.link.stop()
+                counters = self.link_counters()
+                self.event("link counters: " + json.dumps(counters, sort_keys=True), "link")
             return DaemonResult(
                 autopilot=self.kind, reason=self._reason, ok=ok, modes=self.modes, events=self.events,
                 offboard_start_s=self._offboard_t0, landed=self.assembler.landed,
                 disarmed=not self.assembler.armed, loop=self.stats.summary(), record=self.record,
-                link_stats={"other_system": self.link.stats.other_system,
-                            "commands": dict(self.link.stats.commands),
-                            "codec_bad": dict(conn.codec.stats.bad_reasons),
-                            "dropped_in": conn.transport.stats.dropped_in,
-                            "telemetry_non_finite": dict(self.assembler.stats.non_finite)})
+                link_stats={**counters, "commands": dict(self.link.stats.commands)})

@@ -10,6 +10,12 @@ Sources, all NED/FRD on the wire, converted to the law's ENU/FLU in :mod:`offboa
 
 A message with a non-finite field is dropped and counted, never half-used. A timestamp that goes
 back by more than ``reboot_jump_s`` is taken as a vehicle reboot (:attr:`StateAssembler.reboots`).
+Otherwise a sample is used only if it is *newer* than the one held of its kind (attitude, position):
+one not newer is dropped without changing the state or its receive time (so a late duplicate cannot
+make old data look fresh to the staleness check) and counted — in ``stats.stale_order`` if older
+than the held one of the same message type (reordered), in ``stats.duplicates`` if it has the same
+timestamp (duplicated), in ``stats.redundant`` if another message type already carried that sample
+(ATTITUDE and ATTITUDE_QUATERNION, LOCAL_POSITION_NED and ODOMETRY of one estimate: normal traffic).
 """
 
 from __future__ import annotations
@@ -36,13 +42,17 @@ class Sample:
 
     vehicle_time_s: float = -math.inf
     rx_time_s: float = -math.inf
+    #: The message type that carried it.
+    kind: str = ""
 
 
 @dataclass
 class AssemblerStats:
     used: collections.Counter[str] = field(default_factory=collections.Counter)
     non_finite: collections.Counter[str] = field(default_factory=collections.Counter)
-    stale_order: int = 0  # older than what we already have (reordered / duplicated)
+    stale_order: int = 0  # older than what we already have from the same message type (reordered)
+    duplicates: int = 0  # the same timestamp as what we already have from the same message type
+    redundant: int = 0  # not newer than the sample another message type already carried
 
 
 def _finite(*values: float) -> bool:
@@ -69,18 +79,28 @@ class StateAssembler:
         self.marker_time_s = -math.inf
         self.vehicle_time_s = -math.inf
         self.reboots = 0
+        #: (vehicle time before, after) of the newest jump back taken as a reboot.
+        self.last_reboot_jump_s: tuple[float, float] | None = None
 
     # -- timestamps ---------------------------------------------------------------------------
-    def _stamp(self, sample: Sample, t_s: float, rx_s: float) -> bool:
-        """Accept a sample stamped *t_s*; False if it is older than the one held (reordered)."""
+    def _stamp(self, sample: Sample, t_s: float, rx_s: float, kind: str) -> bool:
+        """Accept a sample stamped *t_s*; False if it is not newer than the one held (reordered or
+        duplicated)."""
         if t_s + self.reboot_jump_s < self.vehicle_time_s:
             self.reboots += 1
+            self.last_reboot_jump_s = (self.vehicle_time_s, t_s)
             self._forget()
-        elif t_s < sample.vehicle_time_s:
-            self.stats.stale_order += 1
+        elif t_s <= sample.vehicle_time_s:
+            if kind != sample.kind:
+                self.stats.redundant += 1
+            elif t_s < sample.vehicle_time_s:
+                self.stats.stale_order += 1
+            else:
+                self.stats.duplicates += 1
             return False
         sample.vehicle_time_s = t_s
         sample.rx_time_s = rx_s
+        sample.kind = kind
         self.vehicle_time_s = max(self.vehicle_time_s, t_s)
         return True
 
@@ -111,7 +131,7 @@ class StateAssembler:
         if not _finite(m.roll, m.pitch, m.yaw, m.rollspeed, m.pitchspeed, m.yawspeed):
             self._reject("ATTITUDE")
             return None
-        if not self._stamp(self.attitude, m.time_boot_ms * 1e-3, rx):
+        if not self._stamp(self.attitude, m.time_boot_ms * 1e-3, rx, "ATTITUDE"):
             return None
         self._euler = frames.euler_ned_frd_to_enu_flu(m.roll, m.pitch, m.yaw)
         self._rates_flu = frames.frd_to_flu((m.rollspeed, m.pitchspeed, m.yawspeed))
@@ -127,7 +147,7 @@ class StateAssembler:
         except ValueError:
             self._reject("ATTITUDE_QUATERNION")
             return None
-        if not self._stamp(self.attitude, m.time_boot_ms * 1e-3, rx):
+        if not self._stamp(self.attitude, m.time_boot_ms * 1e-3, rx, "ATTITUDE_QUATERNION"):
             return None
         self._euler = frames.euler_from_quat(frames.quat_ned_frd_to_enu_flu(q))
         self._rates_flu = frames.frd_to_flu((m.rollspeed, m.pitchspeed, m.yawspeed))
@@ -137,7 +157,7 @@ class StateAssembler:
         if not _finite(m.x, m.y, m.z, m.vx, m.vy, m.vz):
             self._reject("LOCAL_POSITION_NED")
             return None
-        if not self._stamp(self.position, m.time_boot_ms * 1e-3, rx):
+        if not self._stamp(self.position, m.time_boot_ms * 1e-3, rx, "LOCAL_POSITION_NED"):
             return None
         self._pos = frames.ned_to_enu((m.x, m.y, m.z))
         self._vel = frames.ned_to_enu((m.vx, m.vy, m.vz))
@@ -150,7 +170,7 @@ class StateAssembler:
         if not _finite(m.x, m.y, m.z, m.vx, m.vy, m.vz, *q):
             self._reject("ODOMETRY")
             return None
-        if not self._stamp(self.position, m.time_usec * 1e-6, rx):
+        if not self._stamp(self.position, m.time_usec * 1e-6, rx, "ODOMETRY"):
             return None
         self._pos = frames.ned_to_enu((m.x, m.y, m.z))
         vel = (m.vx, m.vy, m.vz)

@@ -14,8 +14,19 @@ untouched: nothing here reads a sent message's buffer); :meth:`MavCodec.packer` 
 further for hot telemetry and packs straight from field values, with no message object at all.
 :meth:`MavCodec.decode` cuts a buffer of whole, unsigned, known, CRC-valid frames itself and builds
 the same message objects pymavlink's ``decode()`` does, skipping its byte-by-byte parser state
-machine; anything else (garbage, partial or signed frames, bad CRCs, unknown ids) goes to pymavlink
-as before, so errors are counted with the same reasons. Signed links keep pymavlink's path.
+machine; a frame with an unknown id or a bad CRC is counted with the reason pymavlink gives it, and
+anything else (garbage, partial or signed frames) goes to pymavlink as before (a datagram of whole
+frames frame by frame), so errors are counted with the same reasons. Signed links keep pymavlink's path.
+
+**Source filter.** With :attr:`MavCodec.accept_sources` set (the daemon sets it to its vehicle's
+autopilot once it is connected), a frame from any other (system, component) is dropped after
+reading its header — before the CRC check, the unpacking and the message object — and counted in
+``stats.filtered`` / ``stats.filtered_by_system``: a flood of unrelated traffic on the port costs
+a few byte reads per frame. That cheap path needs a datagram of whole frames (UDP); frames that
+pymavlink's parser returns (byte streams, garbage around frames, signed links) are filtered after
+decoding, with the same counts. Counters stay bounded whatever arrives: at most 256 systems, and
+at most :data:`MAX_BAD_REASONS` distinct reasons (pymavlink names an unknown message ``UNKNOWN_<id>``;
+past that many reasons the rest are counted as ``"other"``).
 """
 
 from __future__ import annotations
@@ -132,11 +143,18 @@ def _layout(cls: type) -> _Layout:
     return lay
 
 
+#: Distinct keys kept in ``CodecStats.bad_reasons`` (a flood of random message ids cannot grow it).
+MAX_BAD_REASONS = 64
+
+
 @dataclass
 class CodecStats:
     frames_ok: int = 0
     frames_bad: int = 0
     bad_reasons: collections.Counter[str] = field(default_factory=collections.Counter)
+    #: Frames dropped by the source filter (``MavCodec.accept_sources``), total and by source system.
+    filtered: int = 0
+    filtered_by_system: collections.Counter[int] = field(default_factory=collections.Counter)
 
 
 class MavCodec:
@@ -148,6 +166,8 @@ class MavCodec:
         self.stats = CodecStats()
         #: Set by :func:`offboard.mavlink.signing.configure_signing`.
         self.signing_required = False
+        #: (system, component) pairs whose frames are decoded; None: every source (see the module doc).
+        self.accept_sources: frozenset[tuple[int, int]] | None = None
         #: Whether the frame pymavlink is decoding right now carries a signature (read by the
         #: signing module's ``allow_unsigned_callback``, which pymavlink calls for bad signatures too).
         self.current_frame_signed = False
@@ -222,16 +242,62 @@ class MavCodec:
     def decode(self, data: bytes, datagram: bool = False) -> list[MAVLinkMessage]:
         """Decode every frame in *data*. For a UDP *datagram*, a partial frame at its end is dropped."""
         mav = self.mav
-        if not mav.buf_len() and mav.signing.secret_key is None:
+        accept = self.accept_sources
+        if not mav.buf_len():
             frames = split_frames(data)
             if frames is not None:
-                out = [self._decode_frame(f) for f in frames]
-                if None not in out:
-                    self.stats.frames_ok += len(out)
-                    mav.total_bytes_received += len(data)
-                    mav.total_packets_received += len(out)
-                    return out  # type: ignore[return-value]
-        return self._decode_slow(data, datagram)
+                if accept is not None:
+                    kept = [f for f in frames if ((f[5], f[6]) if f[0] == 0xFD else (f[3], f[4])) in accept]
+                    if len(kept) < len(frames):
+                        self._filter_frames(frames, accept)
+                        if not kept:
+                            return []
+                        frames, data = kept, b"".join(kept)
+                if mav.signing.secret_key is None:
+                    return self._decode_frames(frames, datagram)
+        msgs = self._decode_slow(data, datagram)
+        if accept is not None and msgs:
+            out = [m for m in msgs if (m.get_srcSystem(), m.get_srcComponent()) in accept]
+            if len(out) < len(msgs):
+                for m in msgs:
+                    if (m.get_srcSystem(), m.get_srcComponent()) not in accept:
+                        self._filtered(m.get_srcSystem())
+                self.stats.frames_ok -= len(msgs) - len(out)
+            return out
+        return msgs
+
+    def _decode_frames(self, frames: list[bytes], datagram: bool) -> list[MAVLinkMessage]:
+        """Whole unsigned-link frames, in order: the fast path for each, the reason pymavlink would
+        give for an unknown id or a bad CRC, and pymavlink itself (per frame) for anything else."""
+        mav = self.mav
+        out: list[MAVLinkMessage] = []
+        fast = 0
+        for f in frames:
+            msg = self._decode_frame(f)
+            if msg is not None:
+                out.append(msg)
+                fast += 1
+                mav.total_bytes_received += len(f)
+                continue
+            reason = _fast_reject(f)
+            if reason is not None:
+                self._bad(reason)
+                mav.total_receive_errors += 1
+            else:
+                out.extend(self._decode_slow(f, datagram))
+        self.stats.frames_ok += fast
+        mav.total_packets_received += fast
+        return out
+
+    def _filter_frames(self, frames: list[bytes], accept: frozenset[tuple[int, int]]) -> None:
+        for f in frames:
+            src = (f[5], f[6]) if f[0] == 0xFD else (f[3], f[4])
+            if src not in accept:
+                self._filtered(src[0])
+
+    def _filtered(self, system: int) -> None:
+        self.stats.filtered += 1
+        self.stats.filtered_by_system[system] += 1
 
     def _decode_frame(self, frame: bytes) -> MAVLinkMessage | None:
         """pymavlink's ``MAVLink.decode`` for a well-formed unsigned frame of a known message (the
@@ -283,8 +349,11 @@ class MavCodec:
         return out
 
     def _bad(self, reason: str) -> None:
-        self.stats.frames_bad += 1
-        self.stats.bad_reasons[reason] += 1
+        st = self.stats
+        st.frames_bad += 1
+        if reason not in st.bad_reasons and len(st.bad_reasons) >= MAX_BAD_REASONS - 1:
+            reason = "other"  # the last key: at most MAX_BAD_REASONS in all
+        st.bad_reasons[reason] += 1
 
     def _reset(self) -> None:
         m = self.mav
@@ -292,6 +361,24 @@ class MavCodec:
         m.buf_index = 0
         m.expected_length = mavlink.HEADER_LEN_V1 + 2
         m.have_prefix_error = False
+
+
+def _fast_reject(frame: bytes) -> str | None:
+    """Why pymavlink would reject *frame* — a whole frame, unsigned, without incompatibility flags —
+    if that is an unknown message id (``UNKNOWN_<id>``, pymavlink's name) or a bad CRC; None when
+    pymavlink has to look at it."""
+    if frame[0] == 0xFD:
+        if frame[2]:
+            return None
+        msg_id = frame[7] | frame[8] << 8 | frame[9] << 16
+    else:
+        msg_id = frame[5]
+    cls = mavlink.mavlink_map.get(msg_id)
+    if cls is None:
+        return f"UNKNOWN_{msg_id}"
+    if x25crc(frame[1:-2], cls.crc_extra) != frame[-2] | frame[-1] << 8:
+        return "bad CRC"
+    return None
 
 
 def _reason(bad: Any) -> str:

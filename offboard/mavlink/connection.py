@@ -7,7 +7,8 @@
 
 One reader task decodes every chunk and hands each message to the subscriptions that want it.
 A subscription is a bounded queue: when a consumer falls behind, its oldest messages are dropped
-and counted (``Subscription.dropped``), never buffered without bound. Raw chunks can be tapped
+and counted (``Subscription.dropped``, and in total ``MavConnection.subscription_dropped``), never
+buffered without bound. Raw chunks can be tapped
 (``on_chunk``) for recording exactly what was received. Leaving the ``async with`` block cancels
 the reader, ends every subscription's iteration and closes the socket.
 """
@@ -47,6 +48,7 @@ class Subscription:
         if len(self._queue) >= self._max:
             self._queue.popleft()
             self.dropped += 1
+            self._conn.subscription_dropped += 1
         self._queue.append(msg)
         self._event.set()
 
@@ -100,6 +102,8 @@ class MavConnection:
             kwargs["remotes"] = tuple(remotes)
         self.transport: Transport = make_transport(self.endpoint, **kwargs)
         self._subs: set[Subscription] = set()
+        #: Messages dropped by full subscription queues, all subscriptions of this connection.
+        self.subscription_dropped = 0
         self._reader: asyncio.Task[None] | None = None
         self.on_chunk: list[Callable[[Chunk], None]] = []
         self.on_message: list[Callable[[MAVLinkMessage, Chunk], None]] = []

@@ -5,6 +5,12 @@ Every transport delivers *chunks* — a UDP datagram or a piece of a byte stream
 **oldest** chunk is dropped (telemetry: newest wins) and counted in ``stats.dropped_in``.
 :meth:`Transport.send` never blocks; a send that cannot go out (no peer yet, socket error) is
 counted, not raised, so a dead link cannot stall a control loop.
+
+``stats.queue_peak`` is the longest the queue has been (never above ``queue_max``). Note that the
+reader of a :class:`~offboard.mavlink.connection.MavConnection` drains the queue without yielding and
+asyncio reads one datagram per event-loop iteration, so for UDP the queue rarely holds more than a
+few chunks: under a flood the first bounded queue to overflow is the kernel's socket receive buffer
+(``SO_RCVBUF``), whose drops :meth:`UdpTransport.kernel_drops` reads (Linux, ``/proc/net/udp``).
 """
 
 from __future__ import annotations
@@ -12,6 +18,7 @@ from __future__ import annotations
 import asyncio
 import collections
 import contextlib
+import os
 import socket
 import threading
 import time
@@ -31,6 +38,8 @@ class TransportStats:
     bytes_out: int = 0
     send_errors: int = 0
     no_peer: int = 0
+    #: Longest the receive queue has been, chunks (at most the transport's ``queue_max``).
+    queue_peak: int = 0
 
 
 @dataclass(frozen=True, slots=True)
@@ -51,6 +60,8 @@ class Transport:
         self.stats = TransportStats()
         self._queue: collections.deque[Chunk] = collections.deque()
         self._max = queue_chunks
+        #: The receive queue's bound, chunks.
+        self.queue_max = queue_chunks
         self._ready = asyncio.Event()
         self._closed = False
         self.error: BaseException | None = None
@@ -63,7 +74,10 @@ class Transport:
         if len(self._queue) >= self._max:
             self._queue.popleft()
             self.stats.dropped_in += 1
-        self._queue.append(Chunk(data, time.monotonic(), datagram, peer))
+        q = self._queue
+        q.append(Chunk(data, time.monotonic(), datagram, peer))
+        if len(q) > self.stats.queue_peak:
+            self.stats.queue_peak = len(q)
         self._ready.set()
 
     def _fail(self, exc: BaseException) -> None:
@@ -78,6 +92,11 @@ class Transport:
             self._ready.clear()
             await self._ready.wait()
         return self._queue.popleft()
+
+    @property
+    def queued(self) -> int:
+        """Chunks received and not yet taken (after :meth:`close`: never taken)."""
+        return len(self._queue)
 
     def recv_nowait(self) -> Chunk | None:
         return self._queue.popleft() if self._queue else None
@@ -155,6 +174,29 @@ class UdpTransport(Transport):
     @property
     def has_peer(self) -> bool:
         return bool(self._remotes) or bool(self._live_peers())
+
+    def kernel_drops(self) -> int | None:
+        """Datagrams the kernel dropped for this socket because its receive buffer was full (the
+        ``drops`` column of ``/proc/net/udp``/``udp6`` for the socket's inode); None where that is
+        not available (not Linux, socket closed)."""
+        sock = self._udp.get_extra_info("socket") if self._udp is not None else None
+        if sock is None or sock.fileno() < 0:
+            return None
+        try:
+            inode = str(os.fstat(sock.fileno()).st_ino)
+        except OSError:
+            return None
+        for table in ("/proc/net/udp", "/proc/net/udp6"):
+            try:
+                with open(table) as fh:
+                    next(fh, None)
+                    for line in fh:
+                        cols = line.split()
+                        if len(cols) >= 13 and cols[9] == inode:
+                            return int(cols[-1])
+            except OSError:
+                continue
+        return None
 
     def _live_peers(self) -> list[tuple]:
         now = time.monotonic()

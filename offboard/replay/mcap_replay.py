@@ -8,7 +8,8 @@
   ``datagram`` flag. Replayed through one :class:`~offboard.mavlink.codec.MavCodec` (the parser
   keeps partial frames across stream chunks exactly as the daemon's did).
 * Each decoded message goes to :meth:`StateAssembler.update(msg, t_rx_s)` if it comes from the
-  target system — as the daemon's ``VehicleLink.from_target``: before the target is known every
+  target's autopilot (its system, component 1) — as the daemon's source filter
+  (``MavCodec.accept_sources``) and ``VehicleLink.from_target``: before the target is known every
   message is used; the target is ``target_system`` from the metadata or from a tick if recorded,
   else the first autopilot HEARTBEAT (component 1, autopilot ≠ INVALID, type ≠ GCS).
 * ``/daemon/tick`` per control tick ``{t_s, state_time_s, phase, reset?, step?, target_system?}``,
@@ -183,6 +184,9 @@ def replay_recording(path: str | Path, recorder: Recorder | None = None, *, conf
                     target = src
                 if target is not None and src != target:
                     skipped[f"other system {src}"] += 1
+                    continue
+                if target is not None and msg.get_srcComponent() != MAV_COMP_ID_AUTOPILOT1:
+                    skipped[f"other component of system {src}"] += 1
                     continue
                 asm.update(msg, rx)
         elif topic == "/daemon/tick":
