@@ -65,9 +65,10 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
-    from offboard.bench import run_bench
+    from offboard.bench import DEFAULT_OUT, run_bench
 
-    run_bench(Path(args.out) if args.out else None, quick=args.quick)
+    run_bench(Path(args.out) if args.out else DEFAULT_OUT, quick=args.quick, realtime=not args.no_realtime,
+              rate_hz=args.rate_hz, flood_fps=args.flood_fps)
     return 0
 
 
@@ -186,9 +187,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     p.set_defaults(func=_cmd_demo)
 
-    p = sub.add_parser("bench", help="measure controller and simulation speed, write bench.json")
-    p.add_argument("--out", metavar="DIR", help="folder for bench.json (default: print only)")
-    p.add_argument("--quick", action="store_true", help="fewer repetitions (for tests)")
+    p = sub.add_parser("bench", help="measure the law, the mock, the daemon (real time, under a junk flood) and "
+                                      "replay; write bench.json")
+    p.add_argument("--out", metavar="DIR", help="folder for bench.json (default: runs/bench)")
+    p.add_argument("--quick", action="store_true", help="shorter measurements (seconds, not minutes; for tests)")
+    p.add_argument("--no-realtime", action="store_true",
+                   help="skip the daemon's real-time runs against sitl-mock (with and without the flood)")
+    p.add_argument("--rate-hz", type=float, default=250.0, help="daemon loop rate (default 250)")
+    p.add_argument("--flood-fps", type=float, default=10_000.0,
+                   help="junk datagrams per second in the flood run (default 10000)")
     p.set_defaults(func=_cmd_bench)
 
     p = sub.add_parser("info", help="channels, counts, duration, configuration, events of a .mcap/.tlog/.ulg")

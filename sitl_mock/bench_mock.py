@@ -133,7 +133,7 @@ async def mock_alone(seconds: float, frame_ms: int, extra_sets: list[str]) -> tu
                 queue_marker(*args)
                 loop.call_soon(grant)
 
-            link.queue_marker = marker_then_grant  # type: ignore[method-assign]
+            link.queue_marker = marker_then_grant  # type: ignore[method-assign,assignment]
             t0 = time.perf_counter()
             grant()
             await done.wait()
@@ -152,6 +152,19 @@ async def free_run(seconds: float, extra_sets: list[str]) -> float:
         return veh.sim_time_s / (time.perf_counter() - t0)
 
 
+def run(seconds: float = 20.0, frame_ms: int = 4, extra_sets: list[str] | None = None) -> dict[str, float]:
+    """(a), (b) and (c) above, each for *seconds* simulated: real-time factors and what goes with them."""
+    sets = list(extra_sets or [])
+    sim_a, wall_a, _ = asyncio.run(mock_alone(seconds, frame_ms, sets))
+    sim_b, wall_b, mock_b, received = asyncio.run(closed_loop(seconds, frame_ms, sets))
+    return {"frame_ms": float(frame_ms), "sim_s": sim_a,
+            "alone_x_realtime": sim_a / wall_a, "alone_us_per_frame": 1e6 * wall_a / (sim_a * 1000 / frame_ms),
+            "closed_loop_udp_x_realtime": sim_b / wall_b, "closed_loop_mock_own_x_realtime": sim_b / mock_b,
+            "closed_loop_mock_share_percent": 100 * mock_b / wall_b,
+            "closed_loop_messages_per_sim_s": received / sim_b,
+            "free_run_x_realtime": asyncio.run(free_run(seconds, sets))}
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=20.0, help="simulated seconds to run")
@@ -159,27 +172,29 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--set", action="append", default=[], help="extra mock config overrides")
     ap.add_argument("--profile", action="store_true", help="profile (a) and print the top functions")
     args = ap.parse_args(argv)
-    prof = cProfile.Profile() if args.profile else None
-    if prof:
+    head = (f"lockstep {args.frame_ms} ms frames, 1 kHz physics, 250 Hz ATTITUDE + LOCAL_POSITION_NED "
+            "(+ PX4 onboard defaults), one core:")
+    if args.profile:
+        prof = cProfile.Profile()
         prof.enable()
-    sim, wall, _ = asyncio.run(mock_alone(args.seconds, args.frame_ms, args.set))
-    if prof:
+        sim, wall, _ = asyncio.run(mock_alone(args.seconds, args.frame_ms, args.set))
         prof.disable()
-    print(f"lockstep {args.frame_ms} ms frames, 1 kHz physics, 250 Hz ATTITUDE + LOCAL_POSITION_NED "
-          "(+ PX4 onboard defaults), one core:")
-    print(f"  (a) mock alone in lockstep:        {sim / wall:6.1f}x real time ({sim:.1f} s in {wall:.2f} s, "
-          f"{1e6 * wall / (sim * 1000 / args.frame_ms):.0f} us per frame) <- the issue's >= 50x target")
-    if prof:
+        print(head)
+        print(f"  (a) mock alone in lockstep:        {sim / wall:6.1f}x real time ({sim:.1f} s in {wall:.2f} s)")
         out = io.StringIO()
         pstats.Stats(prof, stream=out).sort_stats("tottime").print_stats(25)
         print(out.getvalue())
         return
-    sim, wall, mock_s, received = asyncio.run(closed_loop(args.seconds, args.frame_ms, args.set))
-    print(f"  (b) closed loop over UDP:          {sim / wall:6.1f}x real time ({sim:.1f} s in {wall:.2f} s; "
-          f"{received / sim:.0f} messages per simulated second to a trivial Python controller)")
-    print(f"      the mock's own work in (b):    {sim / mock_s:6.1f}x real time ({100 * mock_s / wall:.0f} % of "
-          "the wall time; the rest is the controller, the event loop and the sockets)")
-    print(f"  (c) free-running, nobody listening: {asyncio.run(free_run(args.seconds, args.set)):5.1f}x real time")
+    r = run(args.seconds, args.frame_ms, args.set)
+    print(head)
+    print(f"  (a) mock alone in lockstep:        {r['alone_x_realtime']:6.1f}x real time ({r['sim_s']:.1f} s, "
+          f"{r['alone_us_per_frame']:.0f} us per frame) <- the issue's >= 50x target")
+    print(f"  (b) closed loop over UDP:          {r['closed_loop_udp_x_realtime']:6.1f}x real time "
+          f"({r['closed_loop_messages_per_sim_s']:.0f} messages per simulated second to a trivial Python controller)")
+    print(f"      the mock's own work in (b):    {r['closed_loop_mock_own_x_realtime']:6.1f}x real time "
+          f"({r['closed_loop_mock_share_percent']:.0f} % of the wall time; the rest is the controller, the event "
+          "loop and the sockets)")
+    print(f"  (c) free-running, nobody listening: {r['free_run_x_realtime']:5.1f}x real time")
 
 
 if __name__ == "__main__":

@@ -33,22 +33,35 @@ def time_steps(m: Multirotor, steps: int, aggressive: bool, wind: bool) -> float
     return (time.perf_counter() - t0) / steps
 
 
+#: (key, label, with disturbances, aggressive, wind) of the cases timed.
+CASES = [("hover", "hover, gentle rates", False, False, False),
+         ("wind", "+ wind", False, False, True),
+         ("wind_disturbances", "+ wind + disturbances", True, False, True),
+         ("aggressive", "aggressive (saturating)", False, True, False)]
+
+
+def run(steps: int = 200_000, vehicle: str = "quad-x") -> dict[str, dict[str, float]]:
+    """Per case key: ``step_us`` (mean wall time of one step) and ``x_realtime`` at the vehicle's step."""
+    params = load_vehicle(vehicle)
+    dist = DisturbanceSet([Cosine(kind="cosine", channels=["all"], amplitude=1.0, omega_rad_s=0.5),
+                           Noise(kind="noise", channels=["x", "y", "z"], sigma=0.1)])
+    out = {}
+    for key, _, with_dist, aggressive, wind in CASES:
+        m = Multirotor(params, disturbances=dist if with_dist else None)
+        s = time_steps(m, steps, aggressive, wind)
+        out[key] = {"step_us": s * 1e6, "x_realtime": m.dt_s / s, "rate_hz": 1 / m.dt_s}
+    return out
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--vehicle", default="quad-x")
     ap.add_argument("--steps", type=int, default=200_000)
     args = ap.parse_args(argv)
-    params = load_vehicle(args.vehicle)
-    dist = DisturbanceSet([Cosine(kind="cosine", channels=["all"], amplitude=1.0, omega_rad_s=0.5),
-                           Noise(kind="noise", channels=["x", "y", "z"], sigma=0.1)])
-    cases = [("hover, gentle rates", None, False, False),
-             ("+ wind", None, False, True),
-             ("+ wind + disturbances", dist, False, True),
-             ("aggressive (saturating)", None, True, False)]
-    for label, d, aggressive, wind in cases:
-        m = Multirotor(params, disturbances=d)
-        s = time_steps(m, args.steps, aggressive, wind)
-        print(f"{label:28s} {s * 1e6:6.2f} µs/step   {m.dt_s / s:6.0f}× real time at {1 / m.dt_s:.0f} Hz")
+    res = run(args.steps, args.vehicle)
+    for key, label, *_ in CASES:
+        r = res[key]
+        print(f"{label:28s} {r['step_us']:6.2f} µs/step   {r['x_realtime']:6.0f}× real time at {r['rate_hz']:.0f} Hz")
 
 
 if __name__ == "__main__":

@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -53,14 +54,15 @@ def run(seconds: float = 20.0, repeat: int = 5, rate_hz: float = 250.0) -> dict[
             "tlog_openloop_with_out_s": t_tlog, "tlog_openloop_with_out_x_realtime": seconds / t_tlog}
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--seconds", type=float, default=20.0)
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--rate-hz", type=float, default=250.0)
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
     print(json.dumps(run(args.seconds, args.repeat, args.rate_hz), indent=2))
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())
