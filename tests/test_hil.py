@@ -120,6 +120,13 @@ def test_hil_run_two_controllers_in_parallel_writes_results_junit_and_report(
     assert m["final_mode"] == "AUTO.LAND" and m["loop_rate_hz"] == pytest.approx(100.0, rel=0.01)
     cases = _junit(out / "junit.xml")
     assert len(cases) == 2 and not any(c.find("failure") is not None for c in cases)
+    # Each flight is recorded (flight.mcap); its hover metrics recomputed from the MCAP are the live ones.
+    for r in res["results"]:
+        rec = r["recording"]
+        assert (Path(r["flight_dir"]) / rec["file"]).stat().st_size > 10_000 and rec["rows"] > 1000
+        live, again = r["metrics"]["segments"][0], rec["segments"][0]
+        for key in ("settle_time_s", "rms_position_error_m", "final_position_error_m"):
+            assert again[key] == pytest.approx(live[key], rel=1e-9, abs=1e-12), key
     report = (out / "report.md").read_text()
     assert "| takeoff-hover | **PASS**" in report and "| robust | sbc |" in report
 

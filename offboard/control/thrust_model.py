@@ -47,7 +47,8 @@ class ThrustModel:
         if f == 0.0:
             return x
         b = 1.0 - f
-        return (-b + math.sqrt(b * b + 4.0 * f * x)) / (2.0 * f)
+        n = (-b + math.sqrt(b * b + 4.0 * f * x)) / (2.0 * f)
+        return 1.0 if n > 1.0 else n  # x = 1 can round to 1 + 1 ulp (the daemon refuses thrust > 1)
 
     def newtons(self, thrust_norm: float) -> float:
         f = self.curve_factor

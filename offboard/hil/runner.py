@@ -12,6 +12,7 @@ autopilot within ``connect_timeout_s`` ends the whole run with :class:`TargetUnr
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import json
 import math
 import re
@@ -29,7 +30,7 @@ import numpy as np
 from offboard.conf import ConfigError
 from offboard.daemon.daemon import DaemonResult
 from offboard.daemon.mission import Figure8, Hover, Mission
-from offboard.hil.scenario import HilScenario, check_configuration, load_scenario, offboard_layers
+from offboard.hil.scenario import HilScenario, check_configuration, load_scenario, offboard_layers, with_criteria
 from offboard.metrics import (
     disturbance_estimate_metrics,
     effort_metrics,
@@ -57,6 +58,20 @@ class Job:
     #: Mock: at this simulated time the daemon is asked to stop (as on SIGINT: hand-over to hold), so a
     #: flight that cannot finish its mission (e.g. never completes its take-off) ends as a failure.
     max_sim_time_s: float = 300.0
+    #: Record the flight to ``flight.mcap`` in the flight's folder (``offboard/recording``).
+    record: bool = False
+    #: Write ``series.npz`` (the daemon's per-step series) in the flight's folder.
+    save_series: bool = True
+    #: Extra layers on top of the scenario's ``mock`` / ``offboard`` sections (a campaign run's sampled
+    #: parameters), applied after ``--controller``; *overrides_source* names them in errors.
+    mock_overrides: dict[str, Any] | None = None
+    offboard_overrides: dict[str, Any] | None = None
+    overrides_source: str = "overrides"
+    #: Criteria replacing / adding to the scenario's (``METRIC: {max: …, why: …}``), and metrics whose
+    #: criterion is dropped; errors name *criteria_source* (the campaign spec).
+    criteria_overrides: dict[str, Any] | None = None
+    drop_criteria: tuple[str, ...] = ()
+    criteria_source: str = "overrides"
 
 
 _SEG = re.compile(r"segment (\d+) (?:\((\w+)\) )?(started|reached|done)")
@@ -141,6 +156,13 @@ def _max_rates(settings: Any) -> tuple[float, float, float]:
     return (lim.max_roll_rate_rad_s, lim.max_pitch_rate_rad_s, lim.max_yaw_rate_rad_s)
 
 
+def _offboard_layers(sc: HilScenario, job: Job) -> list[tuple[dict[str, Any], str]]:
+    layers = offboard_layers(sc, job.controller)
+    if job.offboard_overrides:
+        layers.append((job.offboard_overrides, job.overrides_source))
+    return layers
+
+
 async def _fly_mock(sc: HilScenario, job: Job, personality: str) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     from offboard.demo import fly_mock
 
@@ -149,9 +171,13 @@ async def _fly_mock(sc: HilScenario, job: Job, personality: str) -> tuple[dict[s
         daemon.event(f"hil: simulated-time limit {job.max_sim_time_s:g} s reached; stopping")
         daemon.stop_request.set()
 
-    run = await fly_mock(personality, sc.mission, mock_overrides=[(sc.mock, sc.path)],
-                         offboard_overrides=offboard_layers(sc, job.controller), name=sc.name,
-                         during=limit_sim_time, command="offboard hil run")
+    mock_layers = [(sc.mock, sc.path)]
+    if job.mock_overrides:
+        mock_layers.append((job.mock_overrides, job.overrides_source))
+    run = await fly_mock(personality, sc.mission, mock_overrides=mock_layers,
+                         offboard_overrides=_offboard_layers(sc, job), name=sc.name,
+                         during=limit_sim_time, command="offboard hil run",
+                         record=Path(job.out_dir) / "flight.mcap" if job.record else None)
     failsafes = [f"{e.t_s:.3f} {e.detail}" for e in run.mock.events_of("failsafe")]
     m = hil_metrics(run.metrics, run.result, sc.mission, run.mission_log, _max_rates(run.settings),
                     _has_observer(run.settings), failsafes)
@@ -161,14 +187,29 @@ async def _fly_mock(sc: HilScenario, job: Job, personality: str) -> tuple[dict[s
 async def _fly_url(sc: HilScenario, job: Job) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     from offboard.daemon.config import load_daemon_settings
     from offboard.daemon.daemon import OffboardDaemon
-    from offboard.daemon.link import NoVehicle
     from offboard.mavlink.url import parse_url
 
     parse_url(job.target)
-    layers = [*offboard_layers(sc, job.controller),
+    layers = [*_offboard_layers(sc, job),
               ({"daemon": {"connect_timeout_s": job.connect_timeout_s}}, "--connect-timeout")]
     settings = load_daemon_settings(overrides=layers)
-    daemon = OffboardDaemon(settings, sc.mission, job.target, lockstep=False)
+    with contextlib.ExitStack() as stack:
+        recorder = None
+        if job.record:
+            from offboard.conf import to_plain
+            from offboard.recording.writer import Recorder
+
+            recorder = stack.enter_context(Recorder(Path(job.out_dir) / "flight.mcap", config=to_plain(settings),
+                                                    metadata={"command": "offboard hil run", "target": job.target,
+                                                              "mission": sc.mission.name}))
+        daemon = OffboardDaemon(settings, sc.mission, job.target, lockstep=False, recorder=recorder)
+        return await _fly_url_daemon(sc, job, settings, daemon)
+
+
+async def _fly_url_daemon(sc: HilScenario, job: Job, settings: Any,
+                          daemon: Any) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    from offboard.daemon.link import NoVehicle
+
     wall0 = time.monotonic()
     try:
         async with asyncio.timeout(job.connect_timeout_s + 5.0):  # opening the link must not hang either
@@ -226,6 +267,8 @@ def run_job(job: Job) -> dict[str, Any]:
                            "personality": job.personality, "target": job.target, "flight_dir": str(out)}
     try:
         sc = load_scenario(job.scenario_path, validate=False)
+        if job.criteria_overrides or job.drop_criteria:
+            sc = with_criteria(sc, job.criteria_overrides or {}, job.drop_criteria, job.criteria_source)
         personality = job.personality or sc.personality
         res.update(scenario=sc.name, personality=personality)
         if job.target == "mock":
@@ -252,7 +295,9 @@ def run_job(job: Job) -> dict[str, Any]:
     res.update(status="passed" if not failures else "failed", checks=checks, failures=failures,
                metrics=_plain({k: v for k, v in metrics.items() if k != "events"}),
                events=metrics.get("events", []), wall_time_s=time.monotonic() - wall0)
-    if series:
+    if job.record and (out / "flight.mcap").exists():
+        res["recording"] = recording_check(out / "flight.mcap", sc.mission, res["metrics"].get("segments", []))
+    if series and job.save_series:
         np.savez_compressed(out / "series.npz", **series)
     if job.figures and series:
         from offboard.plots import plots_available, write_figures
@@ -262,6 +307,27 @@ def run_job(job: Job) -> dict[str, Any]:
             res["figures"] = [str(p.relative_to(out)) for p in figs]
     (out / "result.json").write_text(json.dumps(_plain(res), indent=2, default=str) + "\n")
     return res
+
+
+def recording_check(path: Path, mission: Mission, segments: list[dict[str, Any]]) -> dict[str, Any]:
+    """The hover metrics recomputed from the flight's MCAP (:func:`offboard.recording.series.recording_series`)
+    over the same segment windows as the live ones — a recording that does not hold the flight shows here."""
+    from offboard.recording.series import recording_series
+
+    try:
+        series, _rec = recording_series(path)
+    except (ValueError, OSError) as exc:
+        return {"file": path.name, "error": f"{type(exc).__name__}: {exc}"}
+    out: list[dict[str, Any] | None] = []
+    for seg, live in zip(mission.segments, segments):
+        if not series or not isinstance(seg, Hover) or not live.get("flown"):
+            out.append(None)
+            continue
+        sm = hover_segment_metrics(series, seg.target_enu_m, seg.yaw_rad, live["t_start_s"], live["t_end_s"],
+                                   live["hold_window_s"][0])
+        out.append(_plain({k: sm.get(k) for k in ("settle_time_s", "rms_position_error_m",
+                                                  "max_position_error_last_10s_m", "final_position_error_m")}))
+    return {"file": path.name, "rows": len(series.get("t_s", ())), "segments": out}
 
 
 def run_jobs(jobs: list[Job], n_jobs: int = 1,

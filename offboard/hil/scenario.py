@@ -305,3 +305,24 @@ def find_scenarios(args: list[str]) -> list[Path]:
             known = ", ".join(sorted(q.stem for q in HIL_DIR.glob("*.yaml")))
             raise ConfigError(f"{a}: no such scenario file or folder (scenarios in {HIL_DIR}: {known})")
     return out
+
+
+def with_criteria(sc: HilScenario, overrides: dict[str, Any], drop: tuple[str, ...] | list[str],
+                  source: str) -> HilScenario:
+    """*sc* with the criteria of *overrides* (``METRIC: {max: …, why: …}``, replacing the scenario's
+    criterion on the same metric or adding one) and without those on the metrics in *drop*; errors
+    name *source* (e.g. a campaign spec)."""
+    import dataclasses
+
+    src = Path(source)
+    known = {c.metric for c in sc.criteria}
+    for metric in drop:
+        if metric not in known:
+            raise _err(src, f"drop_criteria.{metric}",
+                       f"scenario {sc.stem!r} has no criterion on {metric!r} (it has: {', '.join(sorted(known))})")
+    new = {str(k): _criterion(src, str(k), v, sc.mission) for k, v in overrides.items()}
+    kept = [new.pop(c.metric, c) for c in sc.criteria if c.metric not in drop]
+    criteria = (*kept, *new.values())
+    if not criteria:
+        raise _err(src, "drop_criteria", "no criterion left to judge a flight by")
+    return dataclasses.replace(sc, criteria=tuple(criteria))
