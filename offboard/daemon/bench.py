@@ -35,6 +35,7 @@ import resource
 import statistics
 import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -86,7 +87,7 @@ async def _stop_flooder(proc: asyncio.subprocess.Process) -> dict[str, Any] | No
 
 
 async def measure(rate_hz: float = 250.0, flood_fps: float = 0.0, hold_s: float | None = None,
-                  profile: cProfile.Profile | None = None) -> dict[str, Any]:
+                  profile: cProfile.Profile | None = None, sets: Sequence[str] = ()) -> dict[str, Any]:
     """One real-time flight of the daemon against ``sitl-mock --speedup 1`` (see the module docstring)."""
     p_vehicle, p_daemon = free_port(), free_port()
     mock = await asyncio.create_subprocess_exec(
@@ -97,7 +98,7 @@ async def measure(rate_hz: float = 250.0, flood_fps: float = 0.0, hold_s: float 
     flood: dict[str, Any] | None = None
     try:
         # The vehicle is named: with "the first autopilot heard", a junk HEARTBEAT could be taken for it.
-        settings = load_daemon_settings(sets=[f"daemon.rate_hz={rate_hz}", "daemon.sysid=1"])
+        settings = load_daemon_settings(sets=[f"daemon.rate_hz={rate_hz}", "daemon.sysid=1", *sets])
         daemon = OffboardDaemon(settings, bench_mission(hold_s), f"udpin:127.0.0.1:{p_daemon}")
         pauses: list[float] = []
         gc_start = [0.0]
@@ -135,6 +136,7 @@ async def measure(rate_hz: float = 250.0, flood_fps: float = 0.0, hold_s: float 
         "late_setpoints_count": lp.get("late_setpoints"), "setpoints_count": float(len(late)),
         # When the worst one was sent: seconds of streaming before it (setpoint index x period).
         "lateness_max_at_s": late.index(max(late)) * daemon.stats.period_s if late else None,
+        "phase_locked": lp.get("phase_locked"), "phase_shift_ms": lp.get("phase_shift_ms"),
         "cpu_percent_of_one_core": 100.0 * cpu / wall, "wall_s": wall,
         "involuntary_context_switches_count": float(preempted), "load_avg_1min_at_end": os.getloadavg()[0],
         "datagrams_in_count": float(conn.transport.stats.chunks_in),
@@ -182,8 +184,9 @@ async def timer_baseline(rate_hz: float = 250.0, seconds: float = 10.0) -> dict[
             "involuntary_context_switches_count": float(_preempted() - preempted0)}
 
 
-def run(rates: list[float], flood_fps: float = 0.0, hold_s: float | None = None) -> list[dict[str, Any]]:
-    return [asyncio.run(measure(r, flood_fps, hold_s)) for r in rates]
+def run(rates: list[float], flood_fps: float = 0.0, hold_s: float | None = None,
+        sets: Sequence[str] = ()) -> list[dict[str, Any]]:
+    return [asyncio.run(measure(r, flood_fps, hold_s, sets=sets)) for r in rates]
 
 
 def format_rows(rows: list[dict[str, Any]]) -> str:
@@ -197,7 +200,8 @@ def format_rows(rows: list[dict[str, Any]]) -> str:
             f"{r['rate_hz']:6.0f} {r['flood_fps_target']:6.0f}/s {f(r['loop_rate_hz'], '8.1f')}Hz "
             f"{f(r['jitter_ms'], '6.2f')}ms {f(r['latency_p50_ms'], '6.2f')}ms {f(r['latency_p99_ms'], '6.2f')}ms "
             f"{f(r['lateness_p99_ms'], '6.2f')}ms {f(r['lateness_max_ms'], '6.2f')}ms "
-            f"{f(r['late_setpoints_count'], '9.0f')} {r['cpu_percent_of_one_core']:5.1f}%  {r['reason']}")
+            f"{f(r['late_setpoints_count'], '9.0f')} {r['cpu_percent_of_one_core']:5.1f}%  {r['reason']}"
+            f" (phase locked: {r.get('phase_locked')})")
         if "flood_sent_fps" in r:
             lines.append(f"       flood sent {r['flood_sent_fps']:.0f} frames/s {r['flood_sent_by_kind']}; "
                          f"flooder CPU {r['flood_cpu_percent_of_one_core']:.0f}%")
@@ -218,13 +222,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--flood-fps", type=float, default=0.0, help="junk datagrams per second at the daemon's port")
     ap.add_argument("--hold-s", type=float, help="hover this long instead of hover-3m's 15 s")
     ap.add_argument("--profile", action="store_true", help="profile the daemon (one rate) and print the top functions")
+    ap.add_argument("--set", dest="sets", metavar="K=V", action="append", default=[],
+                    help="daemon setting override, e.g. --set daemon.phase_lock=false")
     ap.add_argument("--out", type=Path)
     args = ap.parse_args(argv)
     if args.profile:
         prof = cProfile.Profile()
-        rows = [asyncio.run(measure(args.rates[0], args.flood_fps, args.hold_s, profile=prof))]
+        rows = [asyncio.run(measure(args.rates[0], args.flood_fps, args.hold_s, profile=prof, sets=args.sets))]
     else:
-        rows = run(args.rates, args.flood_fps, args.hold_s)
+        rows = run(args.rates, args.flood_fps, args.hold_s, sets=args.sets)
     print(format_rows(rows))
     base = asyncio.run(timer_baseline(args.rates[0], 10.0))
     print(f"empty {base['rate_hz']:.0f} Hz asyncio loop on this machine (10 s): lateness p50/p99/max "

@@ -49,6 +49,8 @@ class DaemonConfig:
     takeoff_altitude_m: float = field(metadata=bounds(gt=0))
     takeoff_timeout_s: float = field(metadata=bounds(gt=0))
     predict_latency: bool
+    #: Wall clock only: move the loop's ticks to just after the telemetry (offboard/daemon/phase_lock.py).
+    phase_lock: bool
     geofence: Geofence
     signing: SigningConfig
 

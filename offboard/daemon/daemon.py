@@ -8,7 +8,10 @@ retries) → ``flying`` (the law, the mission) → ``landing`` (the autopilot's 
 The control loop runs on one of two time bases:
 
 * wall clock (a real SITL or vehicle): ticks every 1/rate s of ``time.monotonic()``; the law is
-  stepped with the *vehicle's* timestamp of the state it uses, so a replay of the log is exact;
+  stepped with the *vehicle's* timestamp of the state it uses, so a replay of the log is exact.
+  With ``phase_lock`` (default) and telemetry at the loop rate, the ticks are moved to come 0.5 ms
+  after the telemetry arrives (:mod:`offboard.daemon.phase_lock`), so the telemetry→setpoint
+  latency is not up to a period of waiting;
 * **lockstep** (the bundled mock with ``lockstep``): the daemon grants simulated time. After each
   setpoint it sends SYSTEM_TIME(time_boot_ms = next tick); the mock runs up to there, emits the
   telemetry due, then its own SYSTEM_TIME as an end-of-frame marker, on which the daemon ticks.
@@ -47,6 +50,7 @@ from offboard.daemon.config import DaemonSettings
 from offboard.daemon.lawstep import law_inputs
 from offboard.daemon.link import CommandTimeout, VehicleLink
 from offboard.daemon.mission import Mission, MissionRunner
+from offboard.daemon.phase_lock import PhaseLock
 from offboard.daemon.setpoint import IDLE, RateSetpoint, UnsafeSetpoint, encode, rate_setpoint
 from offboard.daemon.state import StateAssembler
 from offboard.mavlink.connection import MavConnection
@@ -121,7 +125,7 @@ class DaemonResult:
     offboard_start_s: float | None
     landed: bool
     disarmed: bool
-    loop: dict[str, float | None]
+    loop: dict[str, Any]
     record: FlightRecord
     link_stats: dict[str, Any]
 
@@ -149,6 +153,7 @@ class OffboardDaemon:
         self.events: list[tuple[float, str]] = []
         self.modes: list[str] = []
         self.stats = LoopStats()
+        self._phase_lock: PhaseLock | None = None
         self.record = FlightRecord()
         self.runner = MissionRunner(mission)
         self._setpoint: RateSetpoint = IDLE
@@ -440,6 +445,8 @@ class OffboardDaemon:
         t_next = (math.floor(self.vehicle_time_s / period + 1e-9) + 1) * period
         wall = WallClock()
         wall_next = time.monotonic()
+        lock = PhaseLock(period) if self.cfg.phase_lock and not self.lockstep else None
+        self._phase_lock = lock
         if self.lockstep:
             self._grant(t_next)
         while self.phase != "done":
@@ -461,10 +468,20 @@ class OffboardDaemon:
             self._send_setpoint(t_s)
             if sending and not self.lockstep:
                 self.stats.lateness_s.append(time.monotonic() - wall_next)
+            if lock is not None:
+                a = self.assembler
+                wall_next += lock.correction(now, max(a.attitude.rx_time_s, a.position.rx_time_s))
             t_next += period
             if self.lockstep:
                 self._grant(t_next)
             await asyncio.sleep(0)
+
+    def _loop_summary(self) -> dict[str, Any]:
+        out: dict[str, Any] = dict(self.stats.summary())
+        lock = self._phase_lock
+        out["phase_locked"] = lock.locked_ticks / lock.ticks if lock is not None and lock.ticks else None
+        out["phase_shift_ms"] = lock.total_shift_s * 1e3 if lock is not None else None
+        return out
 
     def _note_link_drops(self) -> None:
         """Log each newly filtered source system and the first bad frame, once (per tick: cheap)."""
@@ -662,5 +679,5 @@ class OffboardDaemon:
             return DaemonResult(
                 autopilot=self.kind, reason=self._reason, ok=ok, modes=self.modes, events=self.events,
                 offboard_start_s=self._offboard_t0, landed=self.assembler.landed,
-                disarmed=not self.assembler.armed, loop=self.stats.summary(), record=self.record,
+                disarmed=not self.assembler.armed, loop=self._loop_summary(), record=self.record,
                 link_stats={**counters, "commands": dict(self.link.stats.commands)})
