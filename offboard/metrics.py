@@ -303,7 +303,8 @@ def event_response_metrics(series: dict[str, np.ndarray], t_event_s: float, t_en
     t = series["t_s"]
     win = (t >= t_event_s - 1e-9) & (t <= t_end_s + 1e-9)
     if not win.any():
-        return {"event_t_s": float(t_event_s), "recovery_time_s": None, "peak_error_after_event_m": None,
+        return {"event_t_s": float(t_event_s), "recovery_tol_m": tol_m, "recovery_time_s": None,
+                "peak_error_after_event_m": None,
                 "peak_error_time_after_event_s": None, "rms_error_after_event_m": None}
     err = np.sqrt((series["x_m"] - series["target_x"]) ** 2 + (series["y_m"] - series["target_y"]) ** 2
                   + (series["z_m"] - series["target_z"]) ** 2)[win]

@@ -35,3 +35,17 @@ def test_event_response_that_never_recovers_or_has_no_data() -> None:
     assert m["recovery_time_s"] is None and abs(m["peak_error_after_event_m"] - 0.1) < 1e-12
     empty = event_response_metrics(_series(t, 0 * t), 50.0, 60.0)
     assert empty["recovery_time_s"] is None and empty["rms_error_after_event_m"] is None
+
+
+def test_payload_response_uses_the_segment_the_change_falls_in() -> None:
+    from offboard.hil.runner import payload_response
+
+    t = np.arange(0.0, 40.0, 1e-3)
+    x = np.where(t >= 20.0, 0.06 * np.exp(-(t - 20.0) / 0.5), 0.0)
+    m = {"segments": [{"flown": True, "t_start_s": 0.0, "t_end_s": 15.0},
+                      {"flown": True, "t_start_s": 15.0, "t_end_s": 30.0}, {"flown": False}]}
+    r = payload_response(m, _series(t, x), [20.0])
+    assert r["payload_event_t_s"] == 20.0 and abs(r["payload_recovery_time_s"] - 0.5 * math.log(3)) <= 1.5e-3
+    none = payload_response(m, _series(t, x), [])
+    assert set(none) == set(r) and all(v is None for v in none.values())
+    assert payload_response(m, _series(t, x), [35.0])["payload_recovery_time_s"] is None  # after every segment

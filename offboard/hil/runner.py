@@ -34,6 +34,7 @@ from offboard.hil.scenario import HilScenario, check_configuration, load_scenari
 from offboard.metrics import (
     disturbance_estimate_metrics,
     effort_metrics,
+    event_response_metrics,
     hover_segment_metrics,
     mode_metrics,
     tracking_segment_metrics,
@@ -181,7 +182,23 @@ async def _fly_mock(sc: HilScenario, job: Job, personality: str) -> tuple[dict[s
     failsafes = [f"{e.t_s:.3f} {e.detail}" for e in run.mock.events_of("failsafe")]
     m = hil_metrics(run.metrics, run.result, sc.mission, run.mission_log, _max_rates(run.settings),
                     _has_observer(run.settings), failsafes)
-    return m, {k: np.asarray(v, dtype=float) for k, v in run.result.record.rows.items()}
+    series = {k: np.asarray(v, dtype=float) for k, v in run.result.record.rows.items()}
+    m.update(payload_response(m, series, [e.t_s for e in run.mock.events_of("payload")]))
+    return m, series
+
+
+def payload_response(m: dict[str, Any], series: dict[str, np.ndarray], event_times_s: list[float]) -> dict[str, Any]:
+    """The response to the first payload change in flight (:func:`offboard.metrics.event_response_metrics`
+    over the rest of the mission segment it falls in; recovery = back within 2 cm for good); all None
+    when there was none (metrics keep one set of keys)."""
+    segs = [s for s in m.get("segments", []) if s.get("flown") and "t_start_s" in s]
+    for t_e in event_times_s:
+        seg = next((s for s in segs if s["t_start_s"] <= t_e <= s["t_end_s"]), None)
+        if seg is not None and series:
+            r = event_response_metrics(series, t_e, seg["t_end_s"], tol_m=0.02)
+            return {"payload_" + k: v for k, v in r.items()}
+    return {f"payload_{k}": None for k in ("event_t_s", "recovery_tol_m", "recovery_time_s", "peak_error_after_event_m",
+                                           "peak_error_time_after_event_s", "rms_error_after_event_m")}
 
 
 async def _fly_url(sc: HilScenario, job: Job) -> tuple[dict[str, Any], dict[str, np.ndarray]]:

@@ -53,6 +53,9 @@ METRICS: tuple[str, ...] = (
     "rate_effort_rms_rad_s", "flying_time_s", "disturbance_estimate_rms_error", "disturbance_estimate_max_error",
     "loop_jitter_ms", "mode_change_count", "final_mode", "law_stop_reason", "handover_mode",
     "handover_confirmed", "failsafe_count", "failsafes",
+    # the response to a payload change (mock only; None without one)
+    "payload_event_t_s", "payload_recovery_tol_m", "payload_recovery_time_s", "payload_peak_error_after_event_m",
+    "payload_peak_error_time_after_event_s", "payload_rms_error_after_event_m",
 )
 SEGMENT_METRICS: tuple[str, ...] = (
     "kind", "flown", "completed", "t_start_s", "t_end_s", "hold_window_s", "step_m", "settle_time_s", "overshoot_m",

@@ -7,9 +7,9 @@
 # (ardupilot) and the hold ends 25 s later, so at 30.5 s both have settled for > 15 s and the metrics'
 # window (the last 10 s of the hold: [24.9, 34.9] s px4, [30.1, 40.1] s ardupilot) holds the change
 # and its whole transient on both personalities (px4: 4.4 s of hold after it; ardupilot: 9.6 s).
-# A recovery time after the change is not a metric of the harness yet (settle_time_s counts from the
-# switch into offboard, so the payload transient, if it leaves the 5 cm band, moves it to ~t_change):
-# measured by hand from series.npz, the error is back inside 5 cm 0.69 s and 2 cm 1.13 s after it.
+# The response to the change is measured by payload_* metrics (offboard/hil/runner.py payload_response:
+# from the mock's payload event to the end of its hover segment; recovery = back within 2 cm for good).
+# settle_time_s counts from the switch into offboard, so it is not used here.
 name: payload-30pct
 description: >
   Paper hover point under cos(0.5 t); +30 % mass (0.6 kg) picked up at t = 30.5 s, mid-hold, with the
@@ -24,6 +24,8 @@ criteria:
   mission_complete: {equals: true, why: "the point was reached and held 25 s, the payload picked up during the hold"}
   max_position_error_last_10s_m: {max: 0.08, why: "the payload transient's peak, in the window on both personalities: measured 61.1 mm (px4 and ardupilot, 0.46 s after the change) vs 9.9 mm before it; +30 % margin"}
   rms_position_error_m: {max: 0.03, why: "the daemon issue's 3 cm RMS bound still holds with the change inside the last 10 s: measured 16.4 mm px4, 16.7 mm ardupilot (6.6 mm without payload)"}
+  payload_recovery_time_s: {max: 2.0, why: "back within 2 cm of the point for good within 2 s of the change (measured 1.13 s by hand from series.npz, px4 and ardupilot)"}
+  payload_peak_error_after_event_m: {max: 0.08, why: "the transient's peak: measured 61.1 mm, 0.46 s after the change; +30 % margin"}
   final_position_error_m: {max: 0.02, why: "recovered by the end of the hold (>= 4.4 s after the change; 2 cm reached after 1.13 s): measured 12.6 mm px4, 9.6 mm ardupilot, the cosine's own level (9.8 / 7.4 mm without payload)"}
   final_yaw_error_rad: {min: -0.01, max: 0.01, why: "10 mrad, as paper-hover: a centred payload exerts no yaw torque"}
   max_commanded_tilt_rad: {max: 0.5237, why: "the 30 deg tilt limit is never commanded past"}
