@@ -61,10 +61,9 @@ def read_yaml(path: str | Path) -> dict[str, Any]:
         raise ConfigError(f"{p}: file not found") from None
     except OSError as exc:
         raise ConfigError(f"{p}: cannot read: {exc.strerror or exc}") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{p}: invalid YAML: {exc}") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{p}: not UTF-8 text: {exc.reason} at byte {exc.start}") from None
+    data = _safe_load(text, str(p))
     if data is None:
         return {}
     if not isinstance(data, dict):
@@ -78,11 +77,34 @@ def parse_set(expr: str) -> tuple[list[str], Any]:
     key = key.strip()
     if not sep or not key or any(not part for part in key.split(".")):
         raise ConfigError(f"--set {expr!r}: expected dotted.key=VALUE")
-    try:
-        value = yaml.safe_load(raw) if raw.strip() else None
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"--set {expr!r}: VALUE is not valid YAML: {exc}") from None
+    value = _safe_load(raw, f"--set {expr!r}: VALUE") if raw.strip() else None
     return key.split("."), value
+
+
+#: Deepest nesting of lists / mappings accepted in a configuration (a self-referencing YAML alias
+#: is infinitely deep).
+MAX_DEPTH = 64
+
+
+def _safe_load(text: str, where: str) -> Any:
+    """``yaml.safe_load`` whose every failure is a ConfigError (PyYAML raises ValueError for a bad
+    date such as ``2001-13-01``, RecursionError for very deep nesting), and whose result is a tree."""
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{where}: invalid YAML: {exc}") from None
+    except (ValueError, RecursionError) as exc:
+        raise ConfigError(f"{where}: invalid YAML: {type(exc).__name__}: {exc}") from None
+    _check_depth(data, where)
+    return data
+
+
+def _check_depth(value: Any, where: str, depth: int = 0) -> None:
+    if isinstance(value, dict | list):
+        if depth >= MAX_DEPTH:
+            raise ConfigError(f"{where}: nested more than {MAX_DEPTH} levels deep (or a self-referencing alias)")
+        for v in value.values() if isinstance(value, dict) else value:
+            _check_depth(v, where, depth + 1)
 
 
 @dataclass
@@ -220,7 +242,10 @@ def _convert(tp: Any, value: Any, path: str, layers: Layers, meta: Mapping[str, 
             raise ConfigError(f"{_where(path, layers)}: expected a number, got {value!r}")
         if tp is int and not (isinstance(value, int) or float(value).is_integer()):
             raise ConfigError(f"{_where(path, layers)}: expected a whole number, got {value!r}")
-        number = tp(value)
+        try:
+            number = tp(value)
+        except OverflowError:  # an integer beyond a float's range
+            raise ConfigError(f"{_where(path, layers)}: must be finite, got {value!r}") from None
         if not math.isfinite(number):
             raise ConfigError(f"{_where(path, layers)}: must be finite, got {value!r}")
         _check_bounds(number, meta or {}, path, layers)

@@ -703,9 +703,12 @@ class MockVehicle:
         if self._grant_us is None or t_us > self._grant_us:
             self._grant_us = t_us
         if t_us < self._t_us + self.dt_us:
-            # Nothing to advance for this grant: answer at once with where we are.
+            # Nothing to advance for this grant: answer at once with where we are. (An older grant
+            # than the newest one still ahead does not count as that one's marker: the loop would
+            # then run to it without yielding and never send it.)
             self._send_markers()
-            self._marker_for = self._grant_us
+            if self._grant_us < self._t_us + self.dt_us:
+                self._marker_for = self._grant_us
         elif self._parked and self._grant_us == t_us:
             # The loop waits for exactly this: run the frame as soon as the chunk is dispatched
             # (:meth:`_advance_on_grant`), which saves waking the loop's task once per frame.

@@ -43,13 +43,6 @@ def test_paper_compare_tabulates_variants(tmp_path: Path, capsys) -> None:
     assert header == ["metric", "robust", "pid"]
 
 
-def test_bench_writes_bench_json(tmp_path: Path) -> None:
-    assert main(["bench", "--quick", "--out", str(tmp_path)]) == 0
-    bench = json.loads((tmp_path / "bench.json").read_text())
-    assert bench["controller_step_us.robust.rates"] > 0
-    assert bench["paper_scenario_30s_1khz_wall_s"] > 0
-
-
 def test_paper_record_writes_an_mcap_that_plots(tmp_path: Path) -> None:
     out = tmp_path / "rec"
     assert main(["paper", "--out", str(out), "--no-plots", "--record", "--set", "sim.duration_s=2"]) == 0

@@ -77,6 +77,35 @@ def check_framing(path: str | Path) -> tuple[list[str], list[str]]:
     return [], []
 
 
+class _NoProgress(Exception):  # not a ValueError: pyulog catches those and reads on
+    pass
+
+
+class _ProgressReader(io.BufferedReader):
+    """The file as pyulog reads it, stopping a parse that no longer moves forward: on an oversized
+    message at the end of a corrupt file pyulog seeks back further than it read and loops forever
+    (found by fuzzing, pyulog 1.3). Skipping a corrupt message legitimately re-reads up to 64 KiB
+    byte by byte (two reads a byte), far below the limit."""
+
+    MAX_READS_WITHOUT_PROGRESS = 200_000
+
+    def __init__(self, raw: io.FileIO) -> None:
+        super().__init__(raw)
+        self._furthest = 0
+        self._stalled = 0
+
+    def read(self, size: int | None = -1) -> bytes:
+        data = super().read(size)
+        pos = self.tell()
+        if pos > self._furthest:
+            self._furthest, self._stalled = pos, 0
+        else:
+            self._stalled += 1
+            if self._stalled > self.MAX_READS_WITHOUT_PROGRESS:
+                raise _NoProgress(f"the parser stopped advancing at byte {pos} (corrupt message framing)")
+        return data
+
+
 def load_ulog(path: str | Path, topics: list[str] | None = None) -> tuple[Any, list[str], list[str]]:
     """(pyulog.ULog, problems, warnings); a file pyulog cannot open at all is a :class:`LogError`."""
     from pyulog import ULog
@@ -93,8 +122,8 @@ def load_ulog(path: str | Path, topics: list[str] | None = None) -> tuple[Any, l
             raise LogError(f"{p}: not a ULog file (bad magic)")
     printed = io.StringIO()
     try:
-        with contextlib.redirect_stdout(printed):
-            ulog = ULog(str(p), topics)
+        with contextlib.redirect_stdout(printed), _ProgressReader(io.FileIO(p)) as fh:
+            ulog = ULog(fh, topics)
     except Exception as exc:
         raise LogError(f"{p}: pyulog cannot read it: {type(exc).__name__}: {exc}") from None
     problems, warnings = check_framing(p)
