@@ -16,7 +16,7 @@ daemon:
   landing_timeout_s: 120.0
   lockstep_wait_wall_s: 2.0
   predict_latency: true          # step the law with the state predicted to the tick time (see README)
-  phase_lock: true               # wall clock: tick 0.5 ms after the telemetry arrives (when it comes at the loop rate)
+  phase_lock: true               # wall clock: tick 1.5 ms after the telemetry arrives (when it comes at the loop rate)
   takeoff_altitude_m: 1.5        # climb vertically this much (holding x, y, yaw) before the mission
   takeoff_timeout_s: 30.0        # vehicle time; not there by then (underpowered, mis-set thrust): hand over      # lockstep: longest wall-clock wait for the vehicle's next frame
   geofence:                      # box in the local ENU frame (x east, y north, z up), m

@@ -9,8 +9,8 @@ The control loop runs on one of two time bases:
 
 * wall clock (a real SITL or vehicle): ticks every 1/rate s of ``time.monotonic()``; the law is
   stepped with the *vehicle's* timestamp of the state it uses, so a replay of the log is exact.
-  With ``phase_lock`` (default) and telemetry at the loop rate, the ticks are moved to come 0.5 ms
-  after the telemetry arrives (:mod:`offboard.daemon.phase_lock`), so the telemetry→setpoint
+  With ``phase_lock`` (default) and telemetry at the loop rate, the ticks are moved to come 1.5 ms
+  after the attitude telemetry arrives (:mod:`offboard.daemon.phase_lock`), so the telemetry→setpoint
   latency is not up to a period of waiting;
 * **lockstep** (the bundled mock with ``lockstep``): the daemon grants simulated time. After each
   setpoint it sends SYSTEM_TIME(time_boot_ms = next tick); the mock runs up to there, emits the
@@ -469,8 +469,8 @@ class OffboardDaemon:
             if sending and not self.lockstep:
                 self.stats.lateness_s.append(time.monotonic() - wall_next)
             if lock is not None:
-                a = self.assembler
-                wall_next += lock.correction(now, max(a.attitude.rx_time_s, a.position.rx_time_s))
+                att = self.assembler.attitude
+                wall_next += lock.correction(now, att.rx_time_s, att.count)
             t_next += period
             if self.lockstep:
                 self._grant(t_next)

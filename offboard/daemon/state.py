@@ -44,6 +44,8 @@ class Sample:
     rx_time_s: float = -math.inf
     #: The message type that carried it.
     kind: str = ""
+    #: Samples accepted so far (since the start or the last reboot).
+    count: int = 0
 
 
 @dataclass
@@ -101,6 +103,7 @@ class StateAssembler:
         sample.vehicle_time_s = t_s
         sample.rx_time_s = rx_s
         sample.kind = kind
+        sample.count += 1
         self.vehicle_time_s = max(self.vehicle_time_s, t_s)
         return True
 
