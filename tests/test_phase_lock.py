@@ -59,7 +59,7 @@ def test_no_lock_when_the_telemetry_comes_slower_than_the_loop(tel_period_s: flo
 
 def test_faster_telemetry_is_not_locked_to() -> None:
     """Telemetry at twice the loop rate (counted: 2 samples per tick) is not the loop rate: no lock."""
-    ages, lock = _run(0.0013, tel_period_s=0.002)
+    _ages, lock = _run(0.0013, tel_period_s=0.002)
     assert not lock.locked and lock.total_shift_s == 0.0
 
 
