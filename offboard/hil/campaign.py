@@ -56,12 +56,14 @@ from offboard.hil.runner import Job
 from offboard.hil.scenario import (
     Criterion,
     HilScenario,
+    _err,
     _numbers,
     _unknown,
     find_scenarios,
     load_scenario,
     metric_value,
     offboard_layers,
+    read_header,
     with_criteria,
 )
 from offboard.scenario import VARIANTS
@@ -131,10 +133,6 @@ class CampaignSpec:
     raw: dict[str, Any] = field(default_factory=dict)
 
 
-def _err(path: Path, key: str, text: str) -> ConfigError:
-    return ConfigError(f"{path}: {key}: {text}")
-
-
 def _number(path: Path, key: str, v: Any) -> float:
     if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
         raise _err(path, key, f"expected a number, got {v!r}")
@@ -187,18 +185,7 @@ def load_campaign(path: str | Path) -> CampaignSpec:
     """Load a campaign spec strictly and check every sampled range's end points build a valid configuration."""
     p = Path(path)
     data = read_yaml(p)
-    for key in data:
-        if key not in SPEC_KEYS:
-            raise _unknown(p, "", str(key), SPEC_KEYS)
-    for key in ("name", "scenario", "runs", "seed", "min_success_rate"):
-        if key not in data:
-            raise _err(p, "top level", f"missing key {key!r}")
-    name = data["name"]
-    if not isinstance(name, str) or not name:
-        raise _err(p, "name", f"expected a non-empty string, got {name!r}")
-    description = data.get("description", "")
-    if not isinstance(description, str):
-        raise _err(p, "description", f"expected a string, got {description!r}")
+    name, description = read_header(p, data, SPEC_KEYS, ("name", "scenario", "runs", "seed", "min_success_rate"))
     if not isinstance(data["scenario"], str):
         raise _err(p, "scenario", f"expected a scenario name or file, got {data['scenario']!r}")
     try:

@@ -20,6 +20,15 @@ from offboard.conf import ConfigError
 from offboard.scenario import VARIANTS
 
 
+def status_text(r: dict[str, Any]) -> tuple[str, str]:
+    """("PASS" | "FAIL" | "ERROR", " — what failed" or "") of one flight's result, for progress lines."""
+    status = {"passed": "PASS", "failed": "FAIL", "error": "ERROR"}[r["status"]]
+    if r["status"] == "failed":
+        return status, " — " + "; ".join(c["message"] for c in r["failures"])
+    if r["status"] == "error":
+        return status, f" — {r.get('error')}"
+    return status, ""
+
 def add_parser(sub: Any) -> None:
     p = sub.add_parser("hil", help="hardware-in-the-loop harness: fly scenario suites, judge them by criteria")
     hsub = p.add_subparsers(dest="hil_command", required=True)
@@ -100,12 +109,7 @@ def cmd_run(args: argparse.Namespace) -> int:
           f"target {args.target}, {n_jobs} job(s) → {out}/", file=sys.stderr, flush=True)
 
     def progress(done: int, total: int, r: dict[str, Any]) -> None:
-        status = {"passed": "PASS", "failed": "FAIL", "error": "ERROR"}[r["status"]]
-        detail = ""
-        if r["status"] == "failed":
-            detail = " — " + "; ".join(c["message"] for c in r["failures"])
-        elif r["status"] == "error":
-            detail = f" — {r.get('error')}"
+        status, detail = status_text(r)
         print(f"[{done}/{total}] {r.get('scenario')} × {r.get('controller')} ({r.get('personality')}): {status} "
               f"in {r.get('wall_time_s', 0.0):.1f} s{detail}", file=sys.stderr, flush=True)
 
@@ -168,12 +172,7 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         nonlocal n_pass
         n_pass += res["status"] == "passed"
         run = by_dir[res["flight_dir"]]
-        status = {"passed": "PASS", "failed": "FAIL", "error": "ERROR"}[res["status"]]
-        detail = ""
-        if res["status"] == "failed":
-            detail = " — " + "; ".join(c["message"] for c in res["failures"])
-        elif res["status"] == "error":
-            detail = f" — {res.get('error')}"
+        status, detail = status_text(res)
         elapsed = time.monotonic() - wall0
         eta = elapsed / done * (total - done)
         print(f"[{done}/{total}] run {run.index if run.index is not None else '-'} seed {run.seed}: {status} in "

@@ -227,14 +227,14 @@ def _mission(path: Path, raw: Any) -> tuple[Mission, str]:
     raise _err(path, "mission", f"expected a config/missions name or an inline mission mapping, got {raw!r}")
 
 
-def load_scenario(path: str | Path, validate: bool = True) -> HilScenario:
-    """Load one scenario file strictly; with *validate*, also build the mock and daemon configuration."""
-    p = Path(path)
-    data = read_yaml(p)
+def read_header(p: Path, data: dict[str, Any], allowed: tuple[str, ...],
+                required: tuple[str, ...]) -> tuple[str, str]:
+    """Check a spec file's top-level keys (unknown → error naming it, with the closest allowed one;
+    *required* present) and return its ``name`` and ``description``."""
     for key in data:
-        if key not in TOP_KEYS:
-            raise _unknown(p, "", str(key), TOP_KEYS)
-    for key in ("name", "mission", "criteria"):
+        if key not in allowed:
+            raise _unknown(p, "", str(key), allowed)
+    for key in required:
         if key not in data:
             raise _err(p, "top level", f"missing key {key!r}")
     name = data["name"]
@@ -243,6 +243,14 @@ def load_scenario(path: str | Path, validate: bool = True) -> HilScenario:
     description = data.get("description", "")
     if not isinstance(description, str):
         raise _err(p, "description", f"expected a string, got {description!r}")
+    return name, description
+
+
+def load_scenario(path: str | Path, validate: bool = True) -> HilScenario:
+    """Load one scenario file strictly; with *validate*, also build the mock and daemon configuration."""
+    p = Path(path)
+    data = read_yaml(p)
+    name, description = read_header(p, data, TOP_KEYS, ("name", "mission", "criteria"))
     personality = data.get("personality", "px4")
     if personality not in ("px4", "ardupilot"):
         raise _err(p, "personality", f"{personality!r} is not one of ['px4', 'ardupilot']")
