@@ -65,9 +65,8 @@ def check_recording(path: Path, res: DaemonResult, *, lockstep: bool = True) -> 
             if m.topic not in validators:
                 validators[m.topic] = jsonschema.Draft202012Validator(rec.schema_of(m.topic))
             validators[m.topic].validate(m.data)
-        if lockstep:  # one clock (vehicle time): log times never go back, but for the float rounding
-            # of the accumulated tick time (t_next += period ends 1 ns short of an event at that tick)
-            assert m.log_time_ns >= last - 1000, m.topic
+        if lockstep:  # one clock (vehicle time): log times never go back (ticks are at k × period)
+            assert m.log_time_ns >= last, m.topic
             last = max(last, m.log_time_ns)
     assert not rec.truncated and not rec.problems, rec.problems
     for topic in FLIGHT_TOPICS:

@@ -442,7 +442,10 @@ class OffboardDaemon:
     async def _loop(self) -> None:
         """Tick at the loop rate until the flight is over; commands run elsewhere, never in here."""
         period = self.stats.period_s = self.period_s
-        t_next = (math.floor(self.vehicle_time_s / period + 1e-9) + 1) * period
+        # Tick k is at k × period exactly (a running sum would drift by ~1 ns and put log times
+        # behind the events written at them).
+        k_next = math.floor(self.vehicle_time_s / period + 1e-9) + 1
+        t_next = k_next * period
         wall = WallClock()
         wall_next = time.monotonic()
         lock = PhaseLock(period) if self.cfg.phase_lock and not self.lockstep else None
@@ -471,7 +474,8 @@ class OffboardDaemon:
             if lock is not None:
                 att = self.assembler.attitude
                 wall_next += lock.correction(now, att.rx_time_s, att.count)
-            t_next += period
+            k_next += 1
+            t_next = k_next * period
             if self.lockstep:
                 self._grant(t_next)
             await asyncio.sleep(0)
@@ -514,15 +518,21 @@ class OffboardDaemon:
                 "telemetry_redundant": a.redundant,
                 "telemetry_non_finite": dict(a.non_finite)}
 
-    def _tick(self, t_s: float) -> None:
-        self._t_tick = t_s
+    def _note_reboot(self) -> None:
+        """Log a reboot the state assembler saw (once per reboot; per tick, and at the end in case the
+        loop had already stopped when the vehicle's clock went back)."""
         a = self.assembler
-        self._note_link_drops()
         if a.reboots != self._reboots_logged:
             self._reboots_logged = a.reboots
             before, after = a.last_reboot_jump_s or (math.nan, math.nan)
             self.event(f"vehicle clock went back from {before:.3f} s to {after:.3f} s: taken as a reboot, "
                        "the state from before it is forgotten")
+
+    def _tick(self, t_s: float) -> None:
+        self._t_tick = t_s
+        a = self.assembler
+        self._note_link_drops()
+        self._note_reboot()
         if self.recorder is not None:
             self.recorder.tick(t_s, a.state_time_s, self.phase, target_system=self.link.target_system)
         if self.phase == "flying":
@@ -674,6 +684,7 @@ class OffboardDaemon:
                 with contextlib.suppress(asyncio.CancelledError, Exception):
                     await loop
                 await self.link.stop()
+                self._note_reboot()
                 counters = self.link_counters()
                 self.event("link counters: " + json.dumps(counters, sort_keys=True), "link")
             return DaemonResult(
