@@ -16,6 +16,9 @@ Sections (each one the function its own benchmark module runs, so there is one c
   ``sitl-mock --speedup 1`` in a subprocess, without and with a junk flooder process
   (:mod:`offboard.daemon.bench`, :mod:`offboard.bench_flood`): loop rate, jitter, telemetry→setpoint
   latency, setpoint lateness and late setpoints, CPU, drop counters (skipped with ``--no-realtime``);
+* ``mock_realtime_clients_<R>hz``: ``sitl-mock --speedup 1`` with 1 and with 4 UDP peers, ATTITUDE
+  at R Hz: worst peer's rate, arrival-interval p50 / p99 / max, simulated / wall time, missed samples
+  (:mod:`sitl_mock.bench_clients`; skipped with ``--no-realtime``);
 * ``replay``: replay throughput of a 250 Hz recording (:mod:`offboard.replay.bench`);
 * ``memory``: peak resident set size of this process (``ru_maxrss``; everything in-process: the law,
   the simulations, the daemon, the replays), its peak after each section, and the peaks of the
@@ -138,6 +141,12 @@ def _daemon_realtime(rate_hz: float, flood_fps: float, quick: bool) -> dict[str,
     return asyncio.run(measure(rate_hz, flood_fps, hold_s=2.0 if quick else None))
 
 
+def _mock_clients(rate_hz: float, quick: bool) -> dict[str, float]:
+    from sitl_mock.bench_clients import run
+
+    return run(4, 2.0 if quick else 10.0, rate_hz)
+
+
 def _timer_baseline(rate_hz: float, quick: bool) -> dict[str, float]:
     from offboard.daemon.bench import timer_baseline
 
@@ -219,7 +228,8 @@ def run_bench(out_dir: Path | None = DEFAULT_OUT, quick: bool = False, realtime:
     if realtime:
         sections += [(f"timer_baseline_{r}hz", lambda: _timer_baseline(rate_hz, quick)),
                      (f"daemon_realtime_{r}hz", lambda: _daemon_realtime(rate_hz, 0.0, quick)),
-                     (f"daemon_flood_{r}hz", lambda: _daemon_realtime(rate_hz, flood_fps, quick))]
+                     (f"daemon_flood_{r}hz", lambda: _daemon_realtime(rate_hz, flood_fps, quick)),
+                     (f"mock_realtime_clients_{r}hz", lambda: _mock_clients(rate_hz, quick))]
     sections.append(("replay", lambda: _replay(quick)))
     peak_after: dict[str, float] = {}
     for name, fn in sections:
