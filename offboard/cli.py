@@ -238,7 +238,12 @@ def main(argv: list[str] | None = None) -> int:
     except (ConfigError, UrlError) as exc:
         print(f"offboard: error: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
+        from offboard.hil.cli import Terminated
+
+        if isinstance(exc, Terminated):
+            print("offboard: terminated (SIGTERM)", file=sys.stderr)
+            return 143
         print("offboard: interrupted", file=sys.stderr)
         return 130
 

@@ -3,6 +3,10 @@
 from __future__ import annotations
 
 import json
+import os
+import signal
+import subprocess
+import sys
 import time
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -160,3 +164,54 @@ def test_unanswering_target_url_is_a_clear_error_not_a_hang(tmp_path: Path, caps
     assert time.monotonic() - t0 < 8.0
     err = capsys.readouterr().err
     assert "target does not answer" in err and url in err
+
+
+def _children(pid: int) -> list[int]:
+    """Live (non-zombie) processes whose parent is *pid* (Linux /proc)."""
+    out = []
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                fields = Path(f"/proc/{d}/stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid and fields[0] != "Z":
+                out.append(int(d))
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs Linux /proc")
+def test_sigterm_stops_the_run_and_its_worker_processes(tmp_path: Path) -> None:
+    """SIGTERM to `offboard hil run --jobs 2` alone (not its process group): exit code 143, the
+    flights in the air are stopped (no result written after the signal), no worker left running."""
+    exe = Path(sys.executable).parent / "offboard"
+    proc = subprocess.Popen([str(exe), "hil", "run", str(HIL_DIR), "--controller", "robust", "--jobs", "2",
+                             "--out", str(tmp_path / "o"), "--no-record"], stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 30.0
+        while len(_children(proc.pid)) < 2 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        time.sleep(1.0)  # the workers are flying
+        workers = _children(proc.pid)
+        assert len(workers) >= 2
+        finished = len(list((tmp_path / "o").rglob("result.json")))
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=20) == 143
+        # The flights in the air when the signal came were stopped, not flown to the end.
+        assert len(list((tmp_path / "o").rglob("result.json"))) == finished
+        deadline = time.monotonic() + 5.0
+        while any(_alive(w) for w in workers) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert not [w for w in workers if _alive(w)]
+        assert "terminated (SIGTERM)" in (proc.stderr.read() if proc.stderr else "")
+    finally:
+        if proc.poll() is None:
+            proc.kill()

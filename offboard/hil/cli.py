@@ -11,7 +11,9 @@ from __future__ import annotations
 
 import argparse
 import re
+import signal
 import sys
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -76,7 +78,23 @@ def _safe(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "-", text).strip("-") or "x"
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM during a run or a campaign: unwound like Ctrl-C (the pool's workers are stopped)."""
+
+
+def _on_sigterm(signum: int, frame: Any) -> None:
+    raise Terminated()
+
+
+def _terminate_like_ctrl_c() -> None:
+    """SIGTERM raises :class:`Terminated` in the main thread, so a run or a campaign stops its flights
+    (:func:`offboard.hil.runner.run_jobs` terminates the pool's workers) instead of leaving them orphaned."""
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, _on_sigterm)
+
+
 def cmd_run(args: argparse.Namespace) -> int:
+    _terminate_like_ctrl_c()
     from offboard.hil.report import write_junit, write_report, write_results
     from offboard.hil.runner import Job, TargetUnreachable, run_jobs
     from offboard.hil.scenario import find_scenarios, load_scenario
@@ -132,6 +150,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_campaign(args: argparse.Namespace) -> int:
+    _terminate_like_ctrl_c()
     from offboard.hil import campaign as cp
 
     if args.jobs < 1:

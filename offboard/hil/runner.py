@@ -371,5 +371,16 @@ def run_jobs(jobs: list[Job], n_jobs: int = 1,
             except BaseException:
                 for f in futures:
                     f.cancel()
+                _stop_workers(pool)
                 raise
     return [r for r in results if r is not None]
+
+
+def _stop_workers(pool: ProcessPoolExecutor) -> None:
+    """Terminate the pool's worker processes (Ctrl-C reaches them too, through the process group, but a
+    SIGTERM to this process alone does not): no flight keeps running after the run was stopped.
+    ``ProcessPoolExecutor`` has no public call for this before Python 3.14 (``terminate_workers``)."""
+    for proc in list(getattr(pool, "_processes", {}).values()):
+        with contextlib.suppress(Exception):
+            proc.terminate()
+    pool.shutdown(wait=False, cancel_futures=True)
