@@ -167,6 +167,7 @@ class OffboardDaemon:
         self._last_tick_wall: float | None = None
         #: Vehicle time (its telemetry and lockstep markers) as a clock that code can sleep on.
         self.vehicle_clock = ManualClock()
+        self._wall = WallClock()
         self._takeoff_ref: Reference | None = None
         self._t_tick = -math.inf
         #: Set once the link's socket is open (an in-process lockstep vehicle may start after it).
@@ -215,12 +216,28 @@ class OffboardDaemon:
             self.link.statustext.append((int(msg.severity), text))
             self.event(f"STATUSTEXT {text.rstrip(chr(0))}")
 
-    async def _until(self, predicate: Callable[[], bool], timeout_s: float) -> bool:
-        """Wait (wall clock) until *predicate* holds, re-checked on every message; False on timeout."""
-        deadline = time.monotonic() + timeout_s
+    @property
+    def seq_clock(self) -> Any:
+        """What the sequencing's timeouts and pauses count on: the vehicle's clock in lockstep (so a
+        flight repeats exactly, however fast the machine runs it), else the wall clock."""
+        return self.vehicle_clock if self.lockstep else self._wall
+
+    async def _pause(self, dt_s: float) -> None:
+        """Sleep *dt_s* on :attr:`seq_clock` (in lockstep at most ``link.wall_guard_s`` of wall time)."""
+        with contextlib.suppress(TimeoutError):
+            async with asyncio.timeout(None if not self.lockstep else self.link.wall_guard_s):
+                await self.seq_clock.sleep(dt_s)
+
+    async def _until(self, predicate: Callable[[], bool], timeout_s: float, wall: bool = False) -> bool:
+        """Wait until *predicate* holds, re-checked on every message; False after *timeout_s* of
+        :attr:`seq_clock` (in lockstep also after ``link.wall_guard_s`` × 10 of wall time), or of
+        the wall clock with *wall* (liveness checks)."""
+        clock = self._wall if wall else self.seq_clock
+        deadline = clock.now() + timeout_s
+        wall_deadline = time.monotonic() + max(timeout_s, self.link.wall_guard_s * 10)
         while not predicate():
-            remaining = deadline - time.monotonic()
-            if remaining <= 0:
+            remaining = deadline - clock.now()
+            if remaining <= 0 or time.monotonic() > wall_deadline:
                 return False
             self._changed.clear()
             with contextlib.suppress(TimeoutError):
@@ -247,7 +264,7 @@ class OffboardDaemon:
             if result == ACCEPTED:
                 return await self._await_mode(name)
             self.event(f"DO_SET_MODE {name}: result {result}")
-            await asyncio.sleep(0.2)
+            await self._pause(0.2)
         return False
 
     # -- sequencing ---------------------------------------------------------------------------
@@ -264,7 +281,7 @@ class OffboardDaemon:
             raise DaemonError(f"no attitude + position estimate within {self.cfg.estimate_timeout_s:g} s")
 
     async def _arm(self) -> None:
-        deadline = time.monotonic() + self.cfg.arm_timeout_s
+        deadline = self.seq_clock.now() + self.cfg.arm_timeout_s
         while True:
             try:
                 result = await self.link.command(MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
@@ -274,21 +291,21 @@ class OffboardDaemon:
             if result == ACCEPTED and await self._await_mode(self.assembler.mode, armed=True):
                 self.event("armed")
                 return
-            if time.monotonic() > deadline:
+            if self.seq_clock.now() > deadline:
                 last = self.link.statustext[-1][1] if self.link.statustext else "no reason given"
                 raise DaemonError(f"arming refused for {self.cfg.arm_timeout_s:g} s (last: {last})")
-            await asyncio.sleep(0.5)
+            await self._pause(0.5)
 
     async def _set_guid_options(self) -> float:
         """Set GUID_OPTIONS bit 3 (thrust as thrust) and verify the read-back; retried on a lossy link."""
-        deadline = time.monotonic() + self.cfg.arm_timeout_s
+        deadline = self.seq_clock.now() + self.cfg.arm_timeout_s
         while True:
             try:
                 current = await self.link.param_get("GUID_OPTIONS")
                 got = await self.link.param_set("GUID_OPTIONS", float(int(current) | GUID_OPTIONS_THRUST),
                                                 MAV_PARAM_TYPE_INT32)
             except CommandTimeout as exc:
-                if time.monotonic() > deadline:
+                if self.seq_clock.now() > deadline:
                     raise DaemonError(f"GUID_OPTIONS could not be set: {exc}") from None
                 self.event(str(exc))
                 continue
@@ -600,7 +617,7 @@ class OffboardDaemon:
     async def _watch(self) -> str:
         """Wait for the reason the law must stop (returns it)."""
         while True:
-            await self._until(lambda: bool(self._law_stop) or self.stop_request.is_set(), 0.1)
+            await self._until(lambda: bool(self._law_stop) or self.stop_request.is_set(), 0.1, wall=True)
             if self._law_stop:
                 return self._law_stop
             if self.stop_request.is_set():
@@ -615,6 +632,8 @@ class OffboardDaemon:
                                  remotes=self.remotes) as conn:
             apply_signing(conn.codec, self.cfg.signing)
             self.link = VehicleLink(conn, self.cfg.sysid)
+            if self.lockstep:
+                self.link.clock = self.vehicle_clock  # command retries on the vehicle's time (link.py)
             conn.on_message.append(lambda m, ch: self._on_message(m, ch.rx_time_s))
             if self.recorder is not None:
                 rec = self.recorder
@@ -648,7 +667,9 @@ class OffboardDaemon:
                 self.modes.append(self.assembler.mode)
             self.event(f"connected to system {self.link.target_system} ({self.kind}), mode {self.assembler.mode}")
             self.phase = "starting"
-            self.link.start_heartbeat(WallClock())
+            # In lockstep on the vehicle's clock: a heartbeat at a wall-clock moment would draw the
+            # mock's link-fault generator at a different place in each run.
+            self.link.start_heartbeat(self.seq_clock)
             loop = asyncio.get_running_loop().create_task(self._loop(), name="control loop")
             ok = False
             try:

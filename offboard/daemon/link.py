@@ -6,6 +6,10 @@
 * Commands (COMMAND_LONG) wait for the matching COMMAND_ACK, retrying like MAVSDK (0.5 s × 4
   sends); IN_PROGRESS extends the wait. A command that is never answered raises
   :class:`CommandTimeout`; the result code is returned otherwise (the caller decides).
+* Those timeouts count on :attr:`VehicleLink.clock`: the wall clock, or — the daemon in lockstep —
+  the vehicle's clock, so a retry comes after the same simulated time in every run and a lockstep
+  flight over a lossy link repeats exactly; a wall-clock guard (``wall_guard_s``) still ends a wait
+  whose simulated time stopped (the vehicle is gone).
 """
 
 from __future__ import annotations
@@ -17,8 +21,9 @@ import struct
 from dataclasses import dataclass, field
 from typing import Any
 
+from offboard.clock import WallClock
 from offboard.mavlink.codec import mavlink
-from offboard.mavlink.connection import MavConnection
+from offboard.mavlink.connection import MavConnection, Subscription
 
 MAV_TYPE_ONBOARD_CONTROLLER = 18
 MAV_TYPE_GCS = 6
@@ -55,6 +60,28 @@ class VehicleLink:
         self.stats = LinkStats()
         self.statustext: collections.deque[tuple[int, str]] = collections.deque(maxlen=200)
         self._hb_task: asyncio.Task[None] | None = None
+        #: What command / parameter timeouts count on (module docstring).
+        self.clock: Any = WallClock()
+        #: With another clock than the wall's: the longest wall-clock wait for one answer, s.
+        self.wall_guard_s = 10.0
+
+    async def next_on_clock(self, sub: Subscription, timeout_s: float) -> Any:
+        """The next message of *sub* within *timeout_s* of :attr:`clock`; TimeoutError otherwise."""
+        if isinstance(self.clock, WallClock):
+            return await sub.get(timeout_s)
+        getter = asyncio.ensure_future(sub.get(max(self.wall_guard_s, timeout_s)))
+        sleeper = asyncio.ensure_future(self.clock.sleep_until(self.clock.now() + timeout_s))
+        try:
+            await asyncio.wait({getter, sleeper}, return_when=asyncio.FIRST_COMPLETED)
+        finally:
+            for task in (getter, sleeper):
+                if not task.done():
+                    task.cancel()
+                    with contextlib.suppress(asyncio.CancelledError):
+                        await task
+        if getter.cancelled():
+            raise TimeoutError
+        return getter.result()  # or its TimeoutError (the wall guard) / ConnectionError
 
     # -- target -------------------------------------------------------------------------------
     def from_target(self, msg: Any) -> bool:
@@ -116,17 +143,17 @@ class VehicleLink:
             for attempt in range(retries + 1):
                 self.conn.send(self.conn.mav.command_long_encode(self.target_system or 0, self.target_component,
                                                                  command, attempt, *p))
-                deadline = asyncio.get_running_loop().time() + timeout_s
+                deadline = self.clock.now() + timeout_s
                 while True:
-                    remaining = deadline - asyncio.get_running_loop().time()
+                    remaining = deadline - self.clock.now()
                     if remaining <= 0:
                         break
                     try:
-                        ack = await acks.get(remaining)
+                        ack = await self.next_on_clock(acks, remaining)
                     except TimeoutError:
                         break
                     if ack.result == 5:  # IN_PROGRESS: keep waiting for the final result
-                        deadline = asyncio.get_running_loop().time() + timeout_s * (retries + 1)
+                        deadline = self.clock.now() + timeout_s * (retries + 1)
                         continue
                     self.stats.commands[f"{name}:{RESULT_NAMES.get(ack.result, ack.result)}"] += 1
                     return int(ack.result)
@@ -151,7 +178,7 @@ class VehicleLink:
                 self.conn.send(self.conn.mav.param_set_encode(self.target_system or 0, self.target_component,
                                                               name.encode(), encoded, param_type))
                 with contextlib.suppress(TimeoutError):
-                    m = await values.get(timeout_s)
+                    m = await self.next_on_clock(values, timeout_s)
                     return _decode_param(m.param_value, m.param_type, self.autopilot_field)
         raise CommandTimeout(f"PARAM_SET {name}: no PARAM_VALUE echo")
 
@@ -164,7 +191,7 @@ class VehicleLink:
                 self.conn.send(self.conn.mav.param_request_read_encode(self.target_system or 0,
                                                                        self.target_component, name.encode(), -1))
                 with contextlib.suppress(TimeoutError):
-                    m = await values.get(timeout_s)
+                    m = await self.next_on_clock(values, timeout_s)
                     return _decode_param(m.param_value, m.param_type, self.autopilot_field)
         raise CommandTimeout(f"PARAM_REQUEST_READ {name}: no PARAM_VALUE")
 
