@@ -60,11 +60,8 @@ def _same_flight(a: dict, b: dict) -> None:
     for key in SIM_METRICS:
         va, vb = a["metrics"].get(key), b["metrics"].get(key)
         assert (va is None) == (vb is None), key
-        if va is not None:
-            # Lockstep flights repeat to ~1e-9 m across processes, not bit for bit (the daemon's tick races
-            # the telemetry frame by one frame now and then: a slightly different latency prediction).
-            # 1 µm / 0.1 % is far below any criterion (mm, tens of ms) and far above that noise.
-            assert va == pytest.approx(vb, rel=1e-3, abs=1e-6), key
+        # Lockstep flights repeat bit for bit, across processes and on Dask (tests/test_lockstep_determinism.py).
+        assert va == vb, key
 
 
 def test_run_seeds_depend_only_on_the_master_seed_and_the_index() -> None:
