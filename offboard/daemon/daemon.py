@@ -156,6 +156,7 @@ class OffboardDaemon:
         self._phase_lock: PhaseLock | None = None
         self.record = FlightRecord()
         self.runner = MissionRunner(mission)
+        self._mission_logged = 0  # runner.log lines already written as events
         self._setpoint: RateSetpoint = IDLE
         self._streaming = True
         self._frame = asyncio.Event()
@@ -357,6 +358,7 @@ class OffboardDaemon:
             self._law_stop = f"geofence breached at {tuple(round(v, 2) for v in st.pos_enu_m)}"
             return self._setpoint
         ref = self._takeoff_reference(t_s, st) or self.runner.reference(t_s, st.pos_enu_m)
+        self._note_mission()
         try:
             out = self.controller.step(inputs.t_law_s, st, ref, state_time_s=inputs.state_time_s)
             sp = rate_setpoint(out, self.max_rates)
@@ -370,6 +372,16 @@ class OffboardDaemon:
         if self.runner.done:
             self._law_stop = "mission complete"
         return sp
+
+    def _note_mission(self) -> None:
+        """The mission runner's new log lines (segment started / reached / done) as ``mission`` events,
+        at their own times, so a recording shows the mission's progress (and can be judged alone)."""
+        log = self.runner.log
+        for t, text in log[self._mission_logged:]:
+            self.events.append((t, text))
+            if self.recorder is not None:
+                self.recorder.event(t, "mission", text)
+        self._mission_logged = len(log)
 
     def _takeoff_reference(self, t_s: float, st: Any) -> Reference | None:
         """Vertical take-off first: hold the start position and heading and climb ``takeoff_altitude_m``.

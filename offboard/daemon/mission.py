@@ -130,6 +130,7 @@ class MissionRunner:
         self._arrived_s: float | None = None
         self.done = False
         self.log: list[tuple[float, str]] = []
+        self._hold: Reference | None = None
 
     @property
     def segment(self) -> Segment:
@@ -137,14 +138,24 @@ class MissionRunner:
 
     def _next(self, t_s: float) -> None:
         self.log.append((t_s, f"segment {self.index} done"))
+        if self.index + 1 >= len(self.mission.segments):
+            # The last segment is done: from now on hold its end point, at rest (a trajectory must
+            # not start over, nor keep feeding its end velocity forward, while the hand-over runs).
+            seg = self.segment
+            end = seg.reference(seg.cycles * seg.period_s) if isinstance(seg, Figure8) else \
+                Reference(pos_enu_m=seg.target_enu_m, yaw_rad=seg.yaw_rad)
+            self._hold = Reference(pos_enu_m=end.pos_enu_m, yaw_rad=end.yaw_rad)
+            self.done = True
+            return
         self.index += 1
         self._seg_start_s = None
         self._arrived_s = None
-        if self.index >= len(self.mission.segments):
-            self.done = True
-            self.index = len(self.mission.segments) - 1
 
     def reference(self, t_s: float, pos_enu_m: Vec3) -> Reference:
+        """The reference at *t_s* (ENU/FLU); advances through the segments, logging each start,
+        arrival and end; after the last one, its end point held at rest."""
+        if self.done and self._hold is not None:
+            return self._hold
         if self._seg_start_s is None:
             self._seg_start_s = t_s
             self.log.append((t_s, f"segment {self.index} ({self.segment.kind}) started"))
@@ -162,5 +173,7 @@ class MissionRunner:
         tau = t_s - self._seg_start_s
         if not self.done and tau >= seg.cycles * seg.period_s:
             self._next(t_s)
+            if self.done and self._hold is not None:
+                return self._hold
             return seg.reference(seg.cycles * seg.period_s)
         return seg.reference(min(tau, seg.cycles * seg.period_s))
