@@ -71,6 +71,13 @@ def log_info(path: str | Path) -> dict[str, Any]:
     return scan_tlog(path)
 
 
+def _three_columns(counts: dict[str, int], name_width: int, count_width: int) -> list[str]:
+    """``name count`` pairs, three to a line (indented four spaces)."""
+    items = list(counts.items())
+    return ["    " + "  ".join(f"{k:{name_width}s}{v:{count_width}d}" for k, v in items[i:i + 3])
+            for i in range(0, len(items), 3)]
+
+
 def format_info(d: dict[str, Any]) -> str:
     lines = [f"{d['path']}: {d['format']}, {d['size_bytes']} bytes, duration {d['duration_s']:.2f} s"]
     if d["format"] == "mcap":
@@ -98,17 +105,13 @@ def format_info(d: dict[str, Any]) -> str:
             lines.append(f"    {sysid:>3s}: {s['messages']:7d} messages, components {s['components']}, "
                          f"{s['heartbeat'] or 'no HEARTBEAT'}")
         lines.append(f"  message types ({len(d['message_types'])}):")
-        items = list(d["message_types"].items())
-        for i in range(0, len(items), 3):
-            lines.append("    " + "  ".join(f"{k:26s}{v:7d}" for k, v in items[i:i + 3]))
+        lines += _three_columns(d["message_types"], 26, 7)
     else:
         lines.append("  system: " + ", ".join(f"{k}={v}" for k, v in d["system"].items()))
         lines.append(f"  data span {d['data_span_s']:.2f} s (vehicle_attitude {d['attitude_span_s']:.2f} s); "
                      f"dropouts {d['dropouts']} ({d['dropout_ms']} ms)")
         lines.append(f"  topics ({len(d['topics'])}):")
-        items = list(d["topics"].items())
-        for i in range(0, len(items), 3):
-            lines.append("    " + "  ".join(f"{k:34s}{v:6d}" for k, v in items[i:i + 3]))
+        lines += _three_columns(d["topics"], 34, 6)
         if d["logged_messages"]:
             lines.append("  logged messages:")
             lines += [f"    {m}" for m in d["logged_messages"]]

@@ -41,6 +41,14 @@ def settle_time(t: np.ndarray, err: np.ndarray, tol: float = SETTLE_TOL_M,
     return float(max(t[k] - t0, 0.0))
 
 
+def nearest_rank(xs: list[float], q: float) -> float | None:
+    """The *q* quantile (0..1) of *xs* as one of its own values (nearest rank); None if empty."""
+    if not xs:
+        return None
+    s = sorted(xs)
+    return s[min(len(s) - 1, int(q * (len(s) - 1) + 0.5))]
+
+
 def rms(x: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.square(x)))) if len(x) else float("nan")
 
@@ -291,6 +299,11 @@ def mode_metrics(modes: list[str], events: list[tuple[float, str]], failsafes: l
     }
 
 
+#: The keys of :func:`event_response_metrics` (every one None when the window holds no data).
+EVENT_RESPONSE_KEYS: tuple[str, ...] = ("event_t_s", "recovery_tol_m", "recovery_time_s", "peak_error_after_event_m",
+                                        "peak_error_time_after_event_s", "rms_error_after_event_m")
+
+
 def event_response_metrics(series: dict[str, np.ndarray], t_event_s: float, t_end_s: float,
                            tol_m: float = 0.02) -> dict[str, Any]:
     """The response to one event during a flight (a payload change, a gust) over [t_event_s, t_end_s].
@@ -303,9 +316,7 @@ def event_response_metrics(series: dict[str, np.ndarray], t_event_s: float, t_en
     t = series["t_s"]
     win = (t >= t_event_s - 1e-9) & (t <= t_end_s + 1e-9)
     if not win.any():
-        return {"event_t_s": float(t_event_s), "recovery_tol_m": tol_m, "recovery_time_s": None,
-                "peak_error_after_event_m": None,
-                "peak_error_time_after_event_s": None, "rms_error_after_event_m": None}
+        return {**dict.fromkeys(EVENT_RESPONSE_KEYS), "event_t_s": float(t_event_s), "recovery_tol_m": tol_m}
     err = np.sqrt((series["x_m"] - series["target_x"]) ** 2 + (series["y_m"] - series["target_y"]) ** 2
                   + (series["z_m"] - series["target_z"]) ** 2)[win]
     k = int(np.argmax(err))

@@ -23,6 +23,7 @@ from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from offboard.metrics import nearest_rank
 from sitl_mock.testing import free_port
 
 MAV_CMD_SET_MESSAGE_INTERVAL = 511
@@ -51,11 +52,6 @@ class _Peer(asyncio.DatagramProtocol):
     def send(self, msg: Any, to: tuple[str, int]) -> None:
         assert self.transport is not None
         self.transport.sendto(msg.pack(self.mav), to)
-
-
-def _pct(xs: list[float], q: float) -> float:
-    s = sorted(xs)
-    return s[min(len(s) - 1, int(q * (len(s) - 1) + 0.5))]
 
 
 async def measure(clients: int = 4, seconds: float = 10.0, rate_hz: float = 250.0) -> dict[str, Any]:
@@ -116,7 +112,7 @@ async def measure(clients: int = 4, seconds: float = 10.0, rate_hz: float = 250.
         missed += sum(max(0, round((y - x) / step_ms) - 1) for x, y in itertools.pairwise(stamps))
         ratios.append((a[-1][1] - a[0][1]) * 1e-3 / (a[-1][0] - a[0][0]))
     return {"clients": clients, "rate_hz_requested": rate_hz, "attitude_rate_worst_peer_hz": min(rates),
-            "interval_p50_ms": _pct(intervals, 0.5), "interval_p99_ms": _pct(intervals, 0.99),
+            "interval_p50_ms": nearest_rank(intervals, 0.5), "interval_p99_ms": nearest_rank(intervals, 0.99),
             "interval_max_ms": max(intervals), "sim_over_wall_min": min(ratios), "samples_missed_count": missed,
             "wall_s": wall}
 

@@ -55,6 +55,7 @@ from offboard.daemon.setpoint import IDLE, RateSetpoint, UnsafeSetpoint, encode,
 from offboard.daemon.state import StateAssembler
 from offboard.mavlink.connection import MavConnection
 from offboard.mavlink.signing import apply_signing
+from offboard.metrics import nearest_rank
 from offboard.recording.writer import Recorder
 
 MAV_CMD_COMPONENT_ARM_DISARM = 400
@@ -85,12 +86,7 @@ class LoopStats:
     period_s: float = 0.0
 
     def summary(self) -> dict[str, float | None]:
-        def pct(xs: list[float], q: float) -> float | None:
-            if not xs:
-                return None
-            s = sorted(xs)
-            return s[min(len(s) - 1, int(q * (len(s) - 1) + 0.5))]
-
+        pct = nearest_rank
         mean_period = statistics.fmean(self.periods_s) if self.periods_s else None
         return {
             "ticks": float(self.ticks),
@@ -226,7 +222,7 @@ class OffboardDaemon:
     async def _pause(self, dt_s: float) -> None:
         """Sleep *dt_s* on :attr:`seq_clock` (in lockstep at most ``link.wall_guard_s`` of wall time)."""
         with contextlib.suppress(TimeoutError):
-            async with asyncio.timeout(None if not self.lockstep else self.link.wall_guard_s):
+            async with asyncio.timeout(self.link.wall_guard_s if self.lockstep else None):
                 await self.seq_clock.sleep(dt_s)
 
     async def _until(self, predicate: Callable[[], bool], timeout_s: float, wall: bool = False) -> bool:
@@ -475,7 +471,7 @@ class OffboardDaemon:
         # behind the events written at them).
         k_next = math.floor(self.vehicle_time_s / period + 1e-9) + 1
         t_next = k_next * period
-        wall = WallClock()
+        wall = self._wall
         wall_next = time.monotonic()
         lock = PhaseLock(period) if self.cfg.phase_lock and not self.lockstep else None
         self._phase_lock = lock

@@ -32,6 +32,7 @@ from offboard.daemon.daemon import DaemonResult
 from offboard.daemon.mission import Figure8, Hover, Mission
 from offboard.hil.scenario import HilScenario, check_configuration, load_scenario, offboard_layers, with_criteria
 from offboard.metrics import (
+    EVENT_RESPONSE_KEYS,
     disturbance_estimate_metrics,
     effort_metrics,
     event_response_metrics,
@@ -197,8 +198,7 @@ def payload_response(m: dict[str, Any], series: dict[str, np.ndarray], event_tim
         if seg is not None and series:
             r = event_response_metrics(series, t_e, seg["t_end_s"], tol_m=0.02)
             return {"payload_" + k: v for k, v in r.items()}
-    return {f"payload_{k}": None for k in ("event_t_s", "recovery_tol_m", "recovery_time_s", "peak_error_after_event_m",
-                                           "peak_error_time_after_event_s", "rms_error_after_event_m")}
+    return {f"payload_{k}": None for k in EVENT_RESPONSE_KEYS}
 
 
 async def _fly_url(sc: HilScenario, job: Job) -> tuple[dict[str, Any], dict[str, np.ndarray]]:

@@ -30,6 +30,7 @@ from typing import Any
 
 from offboard.conf import CONFIG_DIR, ConfigError, Layers, build, read_yaml
 from offboard.daemon.mission import Mission, load_mission
+from offboard.metrics import EVENT_RESPONSE_KEYS
 
 HIL_DIR = CONFIG_DIR / "scenarios" / "hil"
 TOP_KEYS = ("name", "description", "personality", "mission", "mock", "offboard", "criteria")
@@ -54,8 +55,7 @@ METRICS: tuple[str, ...] = (
     "loop_jitter_ms", "mode_change_count", "final_mode", "law_stop_reason", "handover_mode",
     "handover_confirmed", "failsafe_count", "failsafes",
     # the response to a payload change (mock only; None without one)
-    "payload_event_t_s", "payload_recovery_tol_m", "payload_recovery_time_s", "payload_peak_error_after_event_m",
-    "payload_peak_error_time_after_event_s", "payload_rms_error_after_event_m",
+    *(f"payload_{k}" for k in EVENT_RESPONSE_KEYS),
 )
 SEGMENT_METRICS: tuple[str, ...] = (
     "kind", "flown", "completed", "t_start_s", "t_end_s", "hold_window_s", "step_m", "settle_time_s", "overshoot_m",

@@ -28,6 +28,7 @@ from typing import Any, NamedTuple
 
 from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
+from mcap.reader import make_reader
 from mcap.records import (
     Attachment,
     AttachmentIndex,
@@ -266,44 +267,23 @@ class McapRecording:
             self.header = record
 
     def _summary_channels(self) -> None:
-        """Schemas and channels from the summary section, if the file ends with a footer that points
-        to one (a closed file); any damage there just leaves it unused (streaming still works)."""
+        """Schemas and channels from the summary section of a closed file (the ``mcap`` library's
+        seeking reader finds it through the footer); a file without one, or a damaged one, just
+        leaves it unused (streaming still works)."""
         if self._summary_read:
             return
         self._summary_read = True
-        tail_len = 9 + 20 + 8  # footer record (opcode, length, 2 × u64 + u32) and the closing magic
-        if self.size < 8 + tail_len:
-            return
         try:
             with open(self.path, "rb") as fh:
-                fh.seek(self.size - tail_len)
-                tail = fh.read(tail_len)
-                if tail[-8:] != MCAP_MAGIC or tail[0] != Opcode.FOOTER:
-                    return
-                summary_start = int.from_bytes(tail[9:17], "little")
-                end = self.size - tail_len
-                if not 8 < summary_start < end:
-                    return
-                fh.seek(summary_start)
-                data = fh.read(end - summary_start)
-            i, schemas, channels = 0, {}, []
-            while i + 9 <= len(data):
-                op, ln = _REC_HEAD.unpack_from(data, i)
-                if i + 9 + ln > len(data):
-                    break
-                if op in (Opcode.SCHEMA, Opcode.CHANNEL):
-                    rec = _parse(op, data[i + 9:i + 9 + ln])
-                    if isinstance(rec, Schema):
-                        schemas[rec.id] = rec
-                    else:
-                        channels.append(rec)
-                i += 9 + ln
-        except Exception:  # a damaged summary: the streaming pass is the truth
+                summary = make_reader(fh).get_summary()
+        except Exception:  # no footer (truncated), a damaged summary: the streaming pass is the truth
             return
-        for sid, sc in schemas.items():
+        if summary is None:
+            return
+        for sid, sc in summary.schemas.items():
             self._schemas.setdefault(sid, sc)
-        for ch in channels:
-            if ch.id not in self.channels:
+        for cid, ch in summary.channels.items():
+            if cid not in self.channels:
                 self._note(ch)
 
     # -- public -----------------------------------------------------------------------------------
