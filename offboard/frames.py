@@ -13,17 +13,23 @@ FLU = D · FRD with D = diag(1, −1, −1). Hence R_enu_flu = T R_ned_frd D, an
     roll_flu = roll_frd,   pitch_flu = −pitch_frd,   yaw_enu = π/2 − yaw_ned  (wrapped)
 
 Body rates: (p, q, r)_FLU = (p, −q, −r)_FRD. Quaternions: q_enu_flu = q_T ⊗ q_ned_frd ⊗ q_D.
+
+Kinematics that hold in any right-handed world/body pair (ZYX Euler angles of the body in the world):
+Euler-angle rates ↔ body rates (:func:`euler_rates_to_body_rates`, :func:`body_rates_to_euler_rates`).
+This module imports nothing from the rest of the project, so every layer (control core, daemon, mock,
+replay) can use it.
 """
 
 from __future__ import annotations
 
 import math
 
-from offboard.control.types import Vec3, wrap_pi
-
+Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]  # (w, x, y, z)
 
 _SQRT_HALF = math.sqrt(0.5)
+#: |cos(pitch)| is kept at least this far from 0 in the Euler-rate map (singular at pitch ±90°).
+_MIN_COS = 1e-9
 #: T = Rz(π/2)·Rx(π): NED → ENU.  D = Rx(π): FRD → FLU.
 _Q_T: Quat = (0.0, _SQRT_HALF, _SQRT_HALF, 0.0)
 _Q_D: Quat = (0.0, 1.0, 0.0, 0.0)
@@ -113,3 +119,30 @@ def rotate(q: Quat, v: Vec3) -> Vec3:
     return (vx + w * tx + (y * tz - z * ty),
             vy + w * ty + (z * tx - x * tz),
             vz + w * tz + (x * ty - y * tx))
+
+
+def wrap_pi(angle_rad: float) -> float:
+    """Wrap an angle to (−π, π]."""
+    wrapped = math.remainder(angle_rad, math.tau)  # in [−π, π]
+    return math.pi if wrapped == -math.pi else wrapped
+
+
+def euler_rates_to_body_rates(roll_rad: float, pitch_rad: float, roll_rate: float, pitch_rate: float,
+                              yaw_rate: float) -> Vec3:
+    """ZYX Euler-angle rates → body rates (p, q, r) in the same body frame (ndo-sbc.md §7), rad/s."""
+    cr, sr = math.cos(roll_rad), math.sin(roll_rad)
+    cp, sp = math.cos(pitch_rad), math.sin(pitch_rad)
+    return (roll_rate - sp * yaw_rate,
+            cr * pitch_rate + sr * cp * yaw_rate,
+            -sr * pitch_rate + cr * cp * yaw_rate)
+
+
+def body_rates_to_euler_rates(roll_rad: float, pitch_rad: float, p: float, q: float, r: float) -> Vec3:
+    """Body rates (p, q, r) → ZYX Euler-angle rates, rad/s; singular at pitch ±90° (guarded)."""
+    cr, sr = math.cos(roll_rad), math.sin(roll_rad)
+    cp = math.cos(pitch_rad)
+    cp = math.copysign(max(abs(cp), _MIN_COS), cp)
+    tp = math.sin(pitch_rad) / cp
+    return (p + sr * tp * q + cr * tp * r,
+            cr * q - sr * r,
+            (sr * q + cr * r) / cp)

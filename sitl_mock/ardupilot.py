@@ -29,7 +29,7 @@ the behaviour of a real ArduCopter 4.7.0-dev SITL (``/work/shared/spec/autopilot
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, ClassVar
+from typing import ClassVar
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
@@ -45,9 +45,8 @@ from sitl_mock.autopilot import (
     ParamSpec,
 )
 from sitl_mock.guidance import IDLE, ZERO3, Command, Quat, Vec3, level_quat, yaw_ned_of
-
-if TYPE_CHECKING:
-    from sitl_mock.vehicle import Link, MockVehicle
+from sitl_mock.personality import LinkPort as Link
+from sitl_mock.personality import VehiclePort, register
 
 R = mavlink
 
@@ -80,11 +79,12 @@ def _finite(*v: float) -> bool:
     return all(math.isfinite(x) for x in v)
 
 
+@register("ardupilot")
 class ArduPilot(Autopilot):
     AUTOPILOT: ClassVar[int] = mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
     PARAM_BYTEWISE: ClassVar[bool] = False
 
-    def __init__(self, veh: MockVehicle) -> None:
+    def __init__(self, veh: VehiclePort) -> None:
         acfg = veh.config.ardupilot
         assert acfg is not None
         super().__init__(veh, acfg.params.MOT_THST_HOVER)
@@ -430,10 +430,9 @@ class ArduPilot(Autopilot):
         return self.guidance.climb_thrust(t_us, phys, self._z_target, climb_down), rates
 
     def _fly_takeoff(self, t_us: int) -> Command:
-        spool_us = round(self.acfg.takeoff_spool_s * 1e6)
-        if t_us - self._task_t0_us < spool_us:
-            return IDLE
-        if self._task != "takeoff":
+        if self._task != "takeoff":  # spooling up since the ACK (task "idle"), then climbing
+            if t_us - self._task_t0_us < round(self.acfg.takeoff_spool_s * 1e6):
+                return IDLE
             self.enter_task("takeoff", t_us)
         return self.fly_task(t_us, takeoff_alt_m=self._takeoff_alt_m,
                              takeoff_speed_m_s=float(self.param("WPNAV_SPEED_UP")) / 100.0)

@@ -2,12 +2,14 @@
 telemetry building, and the internal flight tasks (hold, descend/land, takeoff, return).
 
 A personality (:mod:`sitl_mock.px4`, :mod:`sitl_mock.ardupilot`) is driven by
-:class:`sitl_mock.vehicle.MockVehicle` through four calls, all at a well-defined simulated time:
+:class:`sitl_mock.vehicle.MockVehicle` through the :class:`~sitl_mock.personality.Personality`
+contract (it sees the vehicle only as a :class:`~sitl_mock.personality.VehiclePort`), all calls at a
+well-defined simulated time:
 
 * :meth:`Autopilot.handle` — one inbound message, at the current simulated time, in arrival order;
 * :meth:`Autopilot.control` — thrust + body-rate setpoint for the next physics step;
 * :meth:`Autopilot.update` — after each physics step: timers, failsafes, land detection;
-* :meth:`Autopilot.build` — the message of a stream that is due on a link.
+* :meth:`Autopilot.stream_frame` — the frame of a stream that is due on a link.
 
 Setpoints are validated here once for both personalities: a non-finite used field, thrust outside
 [0, 1], an unknown frame or an unsupported type_mask makes the message ignored and counted in
@@ -19,16 +21,15 @@ from __future__ import annotations
 import math
 import struct
 from collections.abc import Callable
-from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, ClassVar
+from dataclasses import dataclass
+from typing import Any, ClassVar
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from sitl_mock import telemetry as tm
 from sitl_mock.guidance import IDLE, ZERO3, Command, Guidance, Quat, Vec3, level_quat, yaw_ned_of
-
-if TYPE_CHECKING:
-    from sitl_mock.vehicle import Link, MockVehicle
+from sitl_mock.personality import LinkPort as Link
+from sitl_mock.personality import VehiclePort
 
 Msg = Any  #: a pymavlink message object
 
@@ -84,21 +85,6 @@ class ParamSpec:
     on_set: Callable[[float | int], None] | None = None
 
 
-@dataclass
-class Counters:
-    """What the mock refused or lost, for tests (see :attr:`MockVehicle.counters`)."""
-
-    ignored_setpoints: dict[str, int] = field(default_factory=dict)
-    #: COMMAND_ACK results sent, by MAV_RESULT name.
-    commands_by_result: dict[str, int] = field(default_factory=dict)
-    #: Commands addressed to another system/component (no ACK, as PX4's newest receiver).
-    commands_not_for_us: int = 0
-    lockstep_stalls: int = 0
-
-    def ignore(self, reason: str) -> None:
-        self.ignored_setpoints[reason] = self.ignored_setpoints.get(reason, 0) + 1
-
-
 def _finite(*values: float) -> bool:
     return all(math.isfinite(v) for v in values)
 
@@ -120,12 +106,12 @@ class Autopilot:
     #: Do bytewise int parameter encoding (PX4) instead of value casts (ArduPilot).
     PARAM_BYTEWISE: ClassVar[bool]
 
-    def __init__(self, veh: MockVehicle, hover_throttle: float) -> None:
+    def __init__(self, veh: VehiclePort, hover_throttle: float) -> None:
         self.veh = veh
         self.cfg = veh.config
         self.phys = veh.physics
         self.counters = veh.stats
-        self.guidance = Guidance(self.cfg.guidance, self.cfg.position_control, hover_throttle)
+        self.guidance = Guidance(self.cfg.position_control, hover_throttle)
         self.armed = False
         self.params: dict[str, ParamSpec] = {}
         self.setpoint: Setpoint | None = None
@@ -368,7 +354,7 @@ class Autopilot:
         phys = self.phys
         x, y, z = phys.pos_ned_m
         alt_z = min(-return_alt_m, self._hold_ned[2])
-        radius = self.cfg.guidance.arrive_radius_m
+        radius = self.cfg.position_control.arrive_radius_m
         if math.hypot(x, y) > 4 * radius:
             if z > alt_z + 4 * radius:  # climb first, in place
                 return self.guidance.track(t_us, phys, (self._hold_ned[0], self._hold_ned[1], alt_z), ZERO3,
@@ -378,7 +364,7 @@ class Autopilot:
         return self.guidance.track(t_us, phys, (0.0, 0.0, None), (0.0, 0.0, land_speed_m_s), self._hold_yaw)
 
     def takeoff_reached(self, takeoff_alt_m: float) -> bool:
-        return self.phys.pos_ned_m[2] <= -takeoff_alt_m + self.cfg.guidance.arrive_radius_m
+        return self.phys.pos_ned_m[2] <= -takeoff_alt_m + self.cfg.position_control.arrive_radius_m
 
     # ------------------------------------------------------------------ parameters
     def add_param(self, name: str, mav_type: int, value: float | int,

@@ -2,10 +2,7 @@
 
 Every value lives in ``config/mock/*.yaml``, none in code. Resolution order (later wins, key by key):
 
-1. ``config/controllers/defaults.yaml`` + ``pid.yaml`` under ``position_control`` (the internal
-   PX4-style position controller used by Hold / Land / Takeoff / failsafes), and the vehicle file
-   under both ``plant`` (what is simulated) and ``position_control.model`` (what that controller
-   believes);
+1. the vehicle file under ``plant`` (what is simulated);
 2. ``config/mock/defaults.yaml``;
 3. ``config/mock/<personality>.yaml`` (``px4.yaml`` or ``ardupilot.yaml``);
 4. a mock scenario file (``--scenario``), then ``--set KEY=VALUE`` overrides, then the CLI's own
@@ -25,11 +22,10 @@ from pathlib import Path
 from typing import Any, Literal
 
 from offboard.conf import CONFIG_DIR, ConfigError, Layers, bounds, build, read_yaml
-from offboard.control.config import ControllerConfig
 from offboard.mavlink.signing import SigningConfig
-from offboard.scenario import controller_layers
 from offboard.vehicle import VehicleParams, vehicle_file
 from sitl_mock.disturbances import DisturbanceSpec
+from sitl_mock.position_control import PositionControlConfig
 
 Vec3 = tuple[float, float, float]
 Personality = Literal["px4", "ardupilot"]
@@ -231,20 +227,6 @@ class ArduPilotConfig:
 
 
 @dataclass(frozen=True, slots=True)
-class GuidanceConfig:
-    """The internal position controller (:class:`offboard.control.pid.CascadedPid`)."""
-
-    #: Rate at which it runs in simulated time, Hz (PX4 mc_pos_control runs at the EKF rate).
-    rate_hz: float = field(metadata=bounds(gt=0))
-    #: Attitude P gain for attitude setpoints (PX4 MC_ROLL_P), 1/s.
-    attitude_p: float = field(metadata=bounds(gt=0))
-    #: Largest body rate the attitude P loop commands, rad/s.
-    max_rate_rad_s: float = field(metadata=bounds(gt=0))
-    #: Distance at which a takeoff / return leg counts as reached, m.
-    arrive_radius_m: float = field(metadata=bounds(gt=0))
-
-
-@dataclass(frozen=True, slots=True)
 class PayloadEvent:
     """A payload picked up (added mass > 0) or dropped (< 0) in flight, at simulated time ``t_s``.
 
@@ -307,10 +289,10 @@ class MockConfig:
     signing: SigningConfig
     time: TimeConfig
     faults: FaultsConfig
-    guidance: GuidanceConfig
+    #: The mock autopilot's own position / attitude control (Hold, Land, Takeoff, failsafes).
+    position_control: PositionControlConfig
     record: RecordConfig
     plant: VehicleParams
-    position_control: ControllerConfig
     #: The personality's own section; only the active personality's file is loaded.
     px4: Px4Config | None = None
     ardupilot: ArduPilotConfig | None = None
@@ -378,14 +360,12 @@ def load_mock_config(personality: str | None = None, vehicle: str | None = None,
         raise ConfigError(f"{top.source_of('personality')}: personality: {pers!r} is not one of "
                           f"{list(PERSONALITIES)}")
     layers = Layers()
-    controller_layers(layers, "pid", ("position_control",))
     veh = top.get("vehicle")
     if not isinstance(veh, str):
         raise ConfigError(f"{top.source_of('vehicle')}: vehicle: expected a vehicle name or file, got {veh!r}")
     vfile = vehicle_file(veh)
     vdata = read_yaml(vfile)
     layers.add(vdata, str(vfile), ("plant",))
-    layers.add(vdata, str(vfile), ("position_control", "model"))
     layers.add_file(defaults)
     layers.add_file(MOCK_CONFIG_DIR / f"{pers}.yaml")
     if scenario is not None:

@@ -36,7 +36,7 @@ seen to do (``/work/shared/spec/autopilot-mavlink.md``, "Observed"), which wins 
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, ClassVar
+from typing import ClassVar
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
@@ -49,9 +49,8 @@ from sitl_mock.autopilot import (
     int_of_float_bits,
 )
 from sitl_mock.guidance import IDLE, Command
-
-if TYPE_CHECKING:
-    from sitl_mock.vehicle import Link, MockVehicle
+from sitl_mock.personality import LinkPort as Link
+from sitl_mock.personality import VehiclePort, register
 
 R = mavlink  # MAV_RESULT_* and friends
 
@@ -87,11 +86,12 @@ def _int(v: float, default: int = 0) -> int:
     return int(math.copysign(math.floor(abs(v) + 0.5), v)) if math.isfinite(v) else default
 
 
+@register("px4")
 class Px4(Autopilot):
     AUTOPILOT: ClassVar[int] = mavlink.MAV_AUTOPILOT_PX4
     PARAM_BYTEWISE: ClassVar[bool] = True
 
-    def __init__(self, veh: MockVehicle) -> None:
+    def __init__(self, veh: VehiclePort) -> None:
         pcfg = veh.config.px4
         assert pcfg is not None
         super().__init__(veh, pcfg.params.MPC_THR_HOVER)

@@ -45,7 +45,6 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 from offboard import frames
-from offboard.control.thrust_vector import body_rates_to_euler_rates
 from offboard.control.types import VehicleState
 from sitl_mock.disturbances import DISTURBANCE_KEYS as CHANNEL_DISTURBANCE_KEYS
 
@@ -75,7 +74,7 @@ def truth_vehicle_state(phys: Multirotor) -> VehicleState:
     euler = frames.euler_from_quat(frames.quat_ned_frd_to_enu_flu(phys.q_ned_frd))
     p, q, r = frames.frd_to_flu(phys.omega_frd_rad_s)
     return VehicleState(pos_enu_m=frames.ned_to_enu(phys.pos_ned_m), vel_enu_m_s=frames.ned_to_enu(phys.vel_ned_m_s),
-                        euler_rad=euler, euler_rate_rad_s=body_rates_to_euler_rates(euler[0], euler[1], p, q, r),
+                        euler_rad=euler, euler_rate_rad_s=frames.body_rates_to_euler_rates(euler[0], euler[1], p, q, r),
                         rotor_gyro_rad_s=rotor_gyro_rad_s(phys.rotor_rad_s))
 
 

@@ -73,13 +73,11 @@ from offboard.mavlink.connection import MavConnection
 from offboard.mavlink.signing import configure_signing, load_key
 from offboard.mavlink.transport import Chunk, UdpTransport
 from sitl_mock import telemetry as tm
-from sitl_mock.ardupilot import ArduPilot
-from sitl_mock.autopilot import Autopilot, Counters
 from sitl_mock.config import DirectionFaults, MockConfig, split_host_port
 from sitl_mock.disturbances import DisturbanceSet
 from sitl_mock.faults import FaultInjector, FaultStats, flip_bit
 from sitl_mock.multirotor import Multirotor, MultirotorState, NonFiniteCommandError
-from sitl_mock.px4 import Px4
+from sitl_mock.personality import Counters, Personality, create
 from sitl_mock.recording import NEVER_US, MockRecording
 
 if TYPE_CHECKING:
@@ -366,7 +364,8 @@ class MockVehicle:
         self._payload_i = 0
         self._payload_next_us = self._payload[0][0] if self._payload else NEVER_US
         self.links: list[Link] = []
-        self.personality: Autopilot = Px4(self) if config.personality == "px4" else ArduPilot(self)
+        #: The autopilot personality (``config.personality``, from :mod:`sitl_mock.personality`'s registry).
+        self.personality: Personality = create(config.personality, self)
         # Lockstep state.
         self._grant_us: int | None = None
         self._grant_wall = 0.0

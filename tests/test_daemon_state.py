@@ -7,9 +7,9 @@ import math
 import pytest
 
 from offboard import frames
-from offboard.control.thrust_vector import body_rates_to_euler_rates
 from offboard.daemon.autopilot import mode_name, set_mode_params
 from offboard.daemon.state import StateAssembler
+from offboard.frames import body_rates_to_euler_rates
 from offboard.mavlink.codec import MavCodec
 
 TX = MavCodec(1, 1)

@@ -1,11 +1,15 @@
-"""The control core stays pure: no asyncio, sockets, pymavlink, files or clock reads."""
+"""Layers: the control core stays pure (no asyncio, sockets, pymavlink, files or clock reads); the mock
+vehicle uses only the shared foundation of offboard, never a control law; vehicle ↔ personalities one way."""
 
 from __future__ import annotations
 
 import ast
+import subprocess
+import sys
 from pathlib import Path
 
 import offboard.control
+import sitl_mock
 
 FORBIDDEN_MODULES = {"asyncio", "socket", "pymavlink", "time", "datetime", "os", "io", "pathlib", "yaml",
                      "mcap", "sitl_mock", "threading", "select", "selectors"}
@@ -29,3 +33,71 @@ def test_control_core_imports_and_calls() -> None:
                 assert name.split(".")[0] not in FORBIDDEN_MODULES, f"{path.name} imports {name}"
             if isinstance(node, ast.Call) and isinstance(node.func, ast.Name):
                 assert node.func.id not in FORBIDDEN_CALLS, f"{path.name} calls {node.func.id}()"
+
+
+# ----------------------------------------------------------------------------------------- the mock
+#: The project's control laws and what builds or configures them: the mock never imports these
+#: (its autopilot has its own control, sitl_mock.position_control), so retuning a law cannot change
+#: how the mock flies.
+LAW_MODULES = {"offboard.control.pid", "offboard.control.ndo_sbc", "offboard.control.sliding",
+               "offboard.control.ndo", "offboard.control.config", "offboard.control.factory",
+               "offboard.control.filters", "offboard.control.thrust_model", "offboard.control.thrust_vector",
+               "offboard.scenario", "offboard.simulate", "offboard.paper_run"}
+#: What the mock may import from offboard: the shared foundation.
+FOUNDATION = ("offboard.conf", "offboard.frames", "offboard.clock", "offboard.vehicle", "offboard.control.types",
+              "offboard.mavlink", "offboard.recording")
+
+
+def _imports(path: Path) -> list[str]:
+    """Every module *path* imports (TYPE_CHECKING blocks and function bodies included)."""
+    out = []
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Import):
+            out += [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.level == 0:
+            base = node.module or ""
+            out.append(base)
+            out += [f"{base}.{a.name}" for a in node.names]  # `from offboard.control import pid`
+    return out
+
+
+def _mock_files() -> list[Path]:
+    files = sorted(Path(sitl_mock.__file__).parent.glob("*.py"))
+    assert len(files) >= 15
+    return files
+
+
+def test_mock_imports_no_control_law() -> None:
+    for path in _mock_files():
+        for name in _imports(path):
+            assert name not in LAW_MODULES, f"sitl_mock/{path.name} imports the law module {name}"
+            assert name != "offboard.control", f"sitl_mock/{path.name} imports offboard.control (loads the laws)"
+
+
+def test_mock_imports_only_the_foundation_from_offboard() -> None:
+    for path in _mock_files():
+        if path.name.startswith("bench_"):
+            continue  # benchmarks drive the daemon and the metrics; they are not the vehicle
+        for name in _imports(path):
+            if name.split(".")[0] == "offboard" and name != "offboard":
+                assert name.startswith(FOUNDATION), f"sitl_mock/{path.name} imports {name}, not the foundation"
+
+
+def test_mock_vehicle_loads_no_law_at_run_time() -> None:
+    """Importing the mock (vehicle, both personalities, CLI) loads none of the laws, even indirectly."""
+    code = ("import sys, sitl_mock.vehicle, sitl_mock.cli, sitl_mock.px4, sitl_mock.ardupilot\n"
+            f"print(sorted(m for m in sys.modules if m in {sorted(LAW_MODULES)!r}))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]", f"the mock loads law modules: {out.strip()}"
+
+
+def test_vehicle_and_personalities_depend_one_way() -> None:
+    """vehicle.py → personality.py ← autopilot/px4/ardupilot: no import between the two sides."""
+    root = Path(sitl_mock.__file__).parent
+    vehicle = _imports(root / "vehicle.py")
+    for name in ("sitl_mock.px4", "sitl_mock.ardupilot", "sitl_mock.autopilot"):
+        assert not any(n == name or n.startswith(name + ".") for n in vehicle), f"vehicle.py imports {name}"
+    for side in ("autopilot.py", "px4.py", "ardupilot.py", "personality.py", "guidance.py", "position_control.py"):
+        names = _imports(root / side)
+        assert not any(n == "sitl_mock.vehicle" or n.startswith("sitl_mock.vehicle.") for n in names), \
+            f"{side} imports sitl_mock.vehicle"

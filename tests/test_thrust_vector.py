@@ -7,13 +7,8 @@ import math
 from hypothesis import given
 from hypothesis import strategies as st
 
-from offboard.control.thrust_vector import (
-    body_rates_to_euler_rates,
-    desired_angles,
-    euler_rates_to_body_rates,
-    limit_tilt,
-    virtual_inputs,
-)
+from offboard.control.thrust_vector import desired_angles, limit_tilt, virtual_inputs
+from offboard.frames import body_rates_to_euler_rates, euler_rates_to_body_rates
 
 tilt_angle = st.floats(-math.pi / 2 + 1e-3, math.pi / 2 - 1e-3)
 yaw = st.floats(-math.pi, math.pi)

@@ -35,3 +35,31 @@ ardupilot:
   takeoff_spool_s: 3.0           # observed: the climb starts ~3 s after the NAV_TAKEOFF ACK
   default_takeoff_alt_m: 2.5
   flight_sw_version: [4, 7, 0]
+position_control:                # ArduCopter AC_PosControl / AC_AttitudeControl defaults flown by the mock's PX4-structured
+                                 # controller (sitl_mock/position_control.py). Source: the PARM records of the real SITL's
+                                 # DataFlash log (../shared/sitl/ardupilot-hil-session.BIN, ArduCopter 4.7.0-dev, copter.parm).
+  pos_p_xy: 1.0                  # PSC_POSXY_P, (m/s)/m
+  pos_p_z: 1.0                   # PSC_POSZ_P, (m/s)/m
+  vel_p_xy: 2.0                  # PSC_VELXY_P, (m/s^2)/(m/s)
+  vel_i_xy: 1.0                  # PSC_VELXY_I, (m/s^2)/m
+  vel_d_xy: 0.25                 # PSC_VELXY_D, (m/s^2)/(m/s^2)
+  vel_p_z: 5.0                   # PSC_VELZ_P, (m/s^2)/(m/s)
+  vel_i_z: 2.0                   # PSC_VELZ_I is 0: ArduCopter integrates in its z acceleration loop (PSC_ACCZ_P 0.5,
+                                 #   PSC_ACCZ_I 1.0), which this structure has not; assumption: PX4's 2.0 absorbs the
+                                 #   hover-thrust error instead
+  vel_d_z: 0.0                   # PSC_VELZ_D
+  max_vel_xy_m_s: 10.0           # WPNAV_SPEED 1000 cm/s
+  max_vel_up_m_s: 2.5            # WPNAV_SPEED_UP 250 cm/s
+  max_vel_down_m_s: 1.5          # WPNAV_SPEED_DN 150 cm/s
+  max_acc_xy_m_s2: 2.5           # WPNAV_ACCEL 250 cm/s^2 (ArduCopter default; not in the log's PARM list above)
+  max_acc_up_m_s2: 2.5           # PILOT_ACCEL_Z 250 cm/s^2
+  max_acc_down_m_s2: 2.5         # PILOT_ACCEL_Z 250 cm/s^2
+  max_tilt_deg: 30.0             # ANGLE_MAX 3000 cdeg
+  thrust_min: 0.12               # assumption: PX4's MPC_THR_MIN (ArduCopter's MOT_SPIN_MIN 0.15 is a motor-output floor,
+                                 #   not on this normalized-thrust scale)
+  thrust_max: 1.0                # full thrust (MOT_SPIN_MAX 0.95 is likewise a motor-output ceiling)
+  thrust_xy_margin: 0.3          # assumption: PX4's MPC_THR_XY_MARG (ArduCopter prioritizes attitude in its mixer)
+  att_p: [4.5, 4.5, 4.5]         # ATC_ANG_RLL_P, ATC_ANG_PIT_P, ATC_ANG_YAW_P, 1/s
+  yaw_weight: 1.0                # ArduCopter has no yaw de-weighting of the attitude error
+  max_rate_deg_s: [220.0, 220.0, 202.5]  # ATC_RATE_R/P/Y_MAX are 0 (no limit); assumption: 220 deg/s roll/pitch,
+                                         #   PILOT_Y_RATE 202.5 deg/s yaw

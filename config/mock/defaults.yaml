@@ -46,13 +46,9 @@ faults:                          # link faults, per direction (inbound = to the 
              corrupt_pct: 0.0, blackout_s: []}
   outbound: {loss_pct: 0.0, latency_ms: 0.0, jitter_ms: 0.0, duplicate_pct: 0.0, reorder_pct: 0.0,
              corrupt_pct: 0.0, blackout_s: []}
-guidance:                        # internal controller of Hold / Land / Takeoff / failsafes (CascadedPid)
+position_control:                # the mock autopilot's own position/attitude control (sitl_mock/position_control.py):
+                                 # Hold / Land / Takeoff / failsafes; gains per personality in px4.yaml, ardupilot.yaml
   rate_hz: 250.0                 # runs at 250 Hz simulated (PX4 mc_pos_control follows the EKF, ~100-250 Hz)
-  attitude_p: 6.5                # MC_ROLL_P / MC_PITCH_P, for attitude (not rate) setpoints
-  max_rate_rad_s: 3.84           # MC_ROLLRATE_MAX 220 deg/s
   arrive_radius_m: 0.15          # a takeoff / return leg is done within this distance
 record:                          # sitl-mock --record FILE.mcap (sitl_mock/recording.py); simulated clock
   truth_rate_hz: 50.0            # ground truth (/truth/state, /vehicle/pose, /tf, /truth/disturbance); 0: none
-position_control:                # overrides of config/controllers/defaults.yaml + pid.yaml for the internal controller
-  pid:
-    max_vel_down_m_s: 1.5        # MPC_Z_VEL_MAX_DN

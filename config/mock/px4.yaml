@@ -34,3 +34,28 @@ px4:
     RTL_RETURN_ALT: 30.0         # m (PX4 default 60; lower keeps RTL tests short)
   posctl_no_rc_descent_m_s: 0.5  # observed on PX4 SITL: POSCTL failsafe without RC sinks ~0.5 m/s
   flight_sw_version: [1, 16, 0]
+position_control:                # PX4 mc_pos_control / mc_att_control parameters (sitl_mock/position_control.py).
+                                 # Source: the initial parameters of the real SITL's ULogs (../shared/sitl/px4-sih-*.ulg,
+                                 # PX4 main between v1.16 and v1.17, airframe 10040, defaults), which match
+                                 # src/modules/mc_pos_control/*_params.c and mc_att_control_params.c except where noted.
+  pos_p_xy: 0.95                 # MPC_XY_P, (m/s)/m
+  pos_p_z: 1.0                   # MPC_Z_P, (m/s)/m
+  vel_p_xy: 1.8                  # MPC_XY_VEL_P_ACC, (m/s^2)/(m/s)
+  vel_i_xy: 0.4                  # MPC_XY_VEL_I_ACC, (m/s^2)/m
+  vel_d_xy: 0.2                  # MPC_XY_VEL_D_ACC, (m/s^2)/(m/s^2)
+  vel_p_z: 4.0                   # MPC_Z_VEL_P_ACC
+  vel_i_z: 2.0                   # MPC_Z_VEL_I_ACC
+  vel_d_z: 0.0                   # MPC_Z_VEL_D_ACC
+  max_vel_xy_m_s: 12.0           # MPC_XY_VEL_MAX, m/s
+  max_vel_up_m_s: 3.0            # MPC_Z_VEL_MAX_UP, m/s
+  max_vel_down_m_s: 1.5          # MPC_Z_VEL_MAX_DN, m/s
+  max_acc_xy_m_s2: 3.0           # MPC_ACC_HOR, m/s^2 (slew of the commanded velocity, see position_control.py)
+  max_acc_up_m_s2: 4.0           # MPC_ACC_UP_MAX, m/s^2
+  max_acc_down_m_s2: 3.0         # MPC_ACC_DOWN_MAX, m/s^2
+  max_tilt_deg: 45.0             # MPC_TILTMAX_AIR, deg
+  thrust_min: 0.12               # MPC_THR_MIN
+  thrust_max: 1.0                # MPC_THR_MAX
+  thrust_xy_margin: 0.3          # MPC_THR_XY_MARG
+  att_p: [4.0, 4.0, 2.8]         # MC_ROLL_P, MC_PITCH_P (4.0 in the ULogs; 6.5 in older PX4), MC_YAW_P, 1/s
+  yaw_weight: 0.4                # MC_YAW_WEIGHT
+  max_rate_deg_s: [220.0, 220.0, 200.0]  # MC_ROLLRATE_MAX, MC_PITCHRATE_MAX, MC_YAWRATE_MAX, deg/s

@@ -34,12 +34,7 @@ from offboard.control.filters import CriticallyDampedFilter
 from offboard.control.ndo import DisturbanceObserver, InputHistory
 from offboard.control.sliding import SlidingChannel
 from offboard.control.thrust_model import ThrustModel
-from offboard.control.thrust_vector import (
-    desired_angles,
-    euler_rates_to_body_rates,
-    limit_tilt,
-    virtual_inputs,
-)
+from offboard.control.thrust_vector import desired_angles, limit_tilt, virtual_inputs
 from offboard.control.types import (
     ControlOutput,
     ControlSignals,
@@ -48,6 +43,7 @@ from offboard.control.types import (
     require_finite,
     wrap_pi,
 )
+from offboard.frames import euler_rates_to_body_rates
 
 OutputMode = Literal["torque", "rates"]
 

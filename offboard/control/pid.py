@@ -19,7 +19,7 @@ import math
 from offboard.control.config import ControllerConfig
 from offboard.control.ndo_sbc import OutputMode, _clamp
 from offboard.control.thrust_model import ThrustModel
-from offboard.control.thrust_vector import desired_angles, euler_rates_to_body_rates
+from offboard.control.thrust_vector import desired_angles
 from offboard.control.types import (
     ZERO6,
     ControlOutput,
@@ -29,6 +29,7 @@ from offboard.control.types import (
     require_finite,
     wrap_pi,
 )
+from offboard.frames import euler_rates_to_body_rates
 
 
 class CascadedPid:

@@ -45,25 +45,3 @@ def limit_tilt(ux: float, uy: float, max_tilt_rad: float) -> tuple[float, float,
         return ux, uy, False
     scale = cap / norm
     return ux * scale, uy * scale, True
-
-
-def euler_rates_to_body_rates(roll_rad: float, pitch_rad: float, roll_rate: float, pitch_rate: float,
-                              yaw_rate: float) -> tuple[float, float, float]:
-    """ZYX Euler-angle rates → body rates (p, q, r) in the same body frame (ndo-sbc.md §7)."""
-    cr, sr = math.cos(roll_rad), math.sin(roll_rad)
-    cp, sp = math.cos(pitch_rad), math.sin(pitch_rad)
-    return (roll_rate - sp * yaw_rate,
-            cr * pitch_rate + sr * cp * yaw_rate,
-            -sr * pitch_rate + cr * cp * yaw_rate)
-
-
-def body_rates_to_euler_rates(roll_rad: float, pitch_rad: float, p: float, q: float,
-                              r: float) -> tuple[float, float, float]:
-    """Body rates (p, q, r) → ZYX Euler-angle rates; singular at pitch ±90° (guarded)."""
-    cr, sr = math.cos(roll_rad), math.sin(roll_rad)
-    cp = math.cos(pitch_rad)
-    cp = math.copysign(max(abs(cp), _MIN_COS), cp)
-    tp = math.sin(pitch_rad) / cp
-    return (p + sr * tp * q + cr * tp * r,
-            cr * q - sr * r,
-            (sr * q + cr * r) / cp)

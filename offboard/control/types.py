@@ -11,8 +11,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from offboard.frames import wrap_pi
+
 Vec3 = tuple[float, float, float]
 Vec6 = tuple[float, float, float, float, float, float]
+
+__all__ = ["ZERO3", "ZERO6", "ControlOutput", "ControlSignals", "NonFiniteInputError", "Reference", "Vec3",
+           "Vec6", "VehicleState", "require_finite", "wrap_pi"]
 
 ZERO3: Vec3 = (0.0, 0.0, 0.0)
 ZERO6: Vec6 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
@@ -107,9 +112,3 @@ def require_finite(state: VehicleState, ref: Reference) -> None:
             for v in values:
                 if not math.isfinite(v):
                     raise NonFiniteInputError(f"{type(obj).__name__}.{name} is not finite: {value!r}")
-
-
-def wrap_pi(angle_rad: float) -> float:
-    """Wrap an angle to (−π, π]."""
-    wrapped = math.remainder(angle_rad, math.tau)  # in [−π, π]
-    return math.pi if wrapped == -math.pi else wrapped

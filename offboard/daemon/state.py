@@ -26,7 +26,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from offboard import frames
-from offboard.control.thrust_vector import body_rates_to_euler_rates
 from offboard.control.types import VehicleState
 from offboard.daemon.autopilot import MAV_MODE_FLAG_SAFETY_ARMED, AutopilotKind, mode_name
 
@@ -228,6 +227,6 @@ class StateAssembler:
         if self._euler is None or self._pos is None or self._vel is None or self._rates_flu is None:
             return None
         roll, pitch, _ = self._euler
-        rates = body_rates_to_euler_rates(roll, pitch, *self._rates_flu)
+        rates = frames.body_rates_to_euler_rates(roll, pitch, *self._rates_flu)
         return VehicleState(pos_enu_m=self._pos, vel_enu_m_s=self._vel, euler_rad=self._euler,
                             euler_rate_rad_s=rates)

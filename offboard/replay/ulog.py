@@ -36,7 +36,6 @@ from typing import Any
 import numpy as np
 
 from offboard import frames
-from offboard.control.thrust_vector import body_rates_to_euler_rates
 from offboard.control.types import Reference, VehicleState
 from offboard.daemon.config import DaemonSettings
 from offboard.recording.reader import LogError
@@ -251,7 +250,7 @@ def replay_ulog(path: str | Path, settings: DaemonSettings, recorder: Recorder |
         if xy_valid is not None and not xy_valid[ip]:
             invalid_xy += 1
         st = VehicleState(pos_enu_m=p_enu, vel_enu_m_s=v_enu, euler_rad=euler,
-                          euler_rate_rad_s=body_rates_to_euler_rates(euler[0], euler[1], *rates_flu))
+                          euler_rate_rad_s=frames.body_rates_to_euler_rates(euler[0], euler[1], *rates_flu))
         segment: Any = "no vehicle_status"
         if i_st is not None and h_status is not None:
             j = i_st[k]
