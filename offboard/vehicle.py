@@ -29,6 +29,10 @@ class RateControlGains:
     ff: tuple[float, float, float] = field(default=(0.0, 0.0, 0.0), metadata=bounds(ge=0))
     #: Integrator limit, normalized torque (PX4 MC_RR_INT_LIM etc., default 0.3).
     int_lim: tuple[float, float, float] = field(default=(0.3, 0.3, 0.3), metadata=bounds(ge=0))
+    #: First-order low-pass on the yaw torque output, Hz (PX4 MC_YAW_TQ_CUTOFF; 0: off).
+    yaw_torque_cutoff_hz: float = field(default=0.0, metadata=bounds(ge=0))
+    #: First-order low-pass on the rate error per axis, Hz (ArduPilot ATC_RAT_*_FLTE; 0: off).
+    error_cutoff_hz: tuple[float, float, float] = field(default=(0.0, 0.0, 0.0), metadata=bounds(ge=0))
 
 
 @dataclass(frozen=True, slots=True)
@@ -42,6 +46,8 @@ class Airframe:
     rate_control: RateControlGains
     #: Time the land-detector conditions must hold before ``landed`` (PX4 LNDMC_TRIG_TIME), s.
     land_detect_time_s: float = field(default=1.0, metadata=bounds(ge=0))
+    #: Aerodynamic damping moment −K ω per body FRD axis, N·m per rad/s (PX4 SIH_KDW; 0: none).
+    angular_damping_n_m_per_rad_s: tuple[float, float, float] = field(default=(0.0, 0.0, 0.0), metadata=bounds(ge=0))
 
 
 @dataclass(frozen=True, slots=True)

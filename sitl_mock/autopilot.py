@@ -218,12 +218,21 @@ class Autopilot:
         if msg_id == mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET:
             return tm.attitude_target(mav, t_us, self._rates_sp)
         if msg_id == mavlink.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED:
+            if not self.position_control_active():
+                return None  # PX4 sends it only while its position controller runs (none in rate offboard)
             return tm.position_target_local_ned(mav, t_us, self.position_target(), ZERO3)
         if msg_id == mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
             section = cfg.px4 if cfg.personality == "px4" else cfg.ardupilot
             assert section is not None
             return tm.autopilot_version(mav, self.AUTOPILOT, section.flight_sw_version, cfg.link.system_id)
         return None
+
+    def position_control_active(self) -> bool:
+        """The internal position controller flies the vehicle (armed, in a task other than rate or
+        attitude offboard control)."""
+        if not self.armed or self._task in ("idle", "angle"):
+            return False
+        return self._task != "setpoint" or isinstance(self.setpoint, PositionSetpoint)
 
     def position_target(self) -> tuple[float | None, float | None, float | None]:
         if self._task in ("hold", "takeoff"):

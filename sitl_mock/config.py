@@ -169,6 +169,11 @@ class StreamRates:
     HOME_POSITION: float | None = field(metadata=bounds(ge=0))
     ATTITUDE_TARGET: float | None = field(metadata=bounds(ge=0))
     POSITION_TARGET_LOCAL_NED: float | None = field(metadata=bounds(ge=0))
+    #: MAVLink common messages outside pymavlink's ardupilotmega dialect (:mod:`sitl_mock.extra_messages`).
+    LINK_NODE_STATUS: float | None = field(default=None, metadata=bounds(ge=0))
+    TIME_ESTIMATE_TO_TARGET: float | None = field(default=None, metadata=bounds(ge=0))
+    CURRENT_EVENT_SEQUENCE: float | None = field(default=None, metadata=bounds(ge=0))
+    CURRENT_MODE: float | None = field(default=None, metadata=bounds(ge=0))
 
     def items(self) -> list[tuple[str, float | None]]:
         return [(name, getattr(self, name)) for name in self.__slots__]  # type: ignore[attr-defined]
@@ -187,6 +192,13 @@ class Px4Params:
     MPC_TKO_SPEED: float = field(metadata=bounds(gt=0))  #: m/s, AUTO.TAKEOFF climb
     MIS_TAKEOFF_ALT: float = field(metadata=bounds(gt=0))  #: m above home, default takeoff altitude
     RTL_RETURN_ALT: float = field(metadata=bounds(ge=0))  #: m above home, AUTO.RTL return altitude
+    # The RTL time estimate (TIME_ESTIMATE_TO_TARGET.safe_return, navigator's RtlTimeEstimator):
+    RTL_MIN_DIST: float = field(metadata=bounds(ge=0))  #: m, closer than this RTL does not climb first
+    RTL_TIME_FACTOR: float = field(metadata=bounds(gt=0))  #: safety factor on the estimate
+    RTL_TIME_MARGIN: int = field(metadata=bounds(ge=0))  #: s, added to the estimate
+    MPC_XY_CRUISE: float = field(metadata=bounds(gt=0))  #: m/s, horizontal speed in auto modes
+    MPC_Z_V_AUTO_UP: float = field(metadata=bounds(gt=0))  #: m/s, auto climb speed
+    MPC_Z_V_AUTO_DN: float = field(metadata=bounds(gt=0))  #: m/s, auto descent speed
 
 
 @dataclass(frozen=True, slots=True)
@@ -211,6 +223,10 @@ class ArduPilotParams:
     LAND_SPEED: float = field(metadata=bounds(gt=0))  #: cm/s, LAND descent
     RTL_ALT: float = field(metadata=bounds(ge=0))  #: cm, RTL return altitude
     MOT_THST_HOVER: float = field(metadata=bounds(gt=0, lt=1))  #: hover thrust of the internal controller
+    #: Body-rate target acceleration limits, cdeg/s² (0: none), ArduCopter AC_AttitudeControl.
+    ATC_ACCEL_R_MAX: float = field(metadata=bounds(ge=0))
+    ATC_ACCEL_P_MAX: float = field(metadata=bounds(ge=0))
+    ATC_ACCEL_Y_MAX: float = field(metadata=bounds(ge=0))
 
 
 @dataclass(frozen=True, slots=True)
@@ -343,43 +359,41 @@ def load_mock_config(personality: str | None = None, vehicle: str | None = None,
     """Load the mock's configuration (see the module docstring for the order of the layers).
 
     *personality* / *vehicle* come from the CLI flags; *overrides* are extra (mapping, source) layers
-    applied last (the CLI's ``--udp-listen`` etc.).
+    applied last (the CLI's ``--udp-listen``, a HIL scenario's ``mock:`` section …). The vehicle is
+    the one the layers name, the personality file's (``px4-sih-quadx`` / ``ardupilot-sitl-quad``)
+    unless a scenario, ``--set``, ``--vehicle`` or an override names another.
     """
     defaults = MOCK_CONFIG_DIR / "defaults.yaml"
-    top = Layers().add_file(defaults)
-    if scenario is not None:
-        top.add_file(scenario)
-    top.add_sets(list(sets))
-    if personality is not None:
-        top.add({"personality": personality}, "--personality")
-    if vehicle is not None:
-        top.add({"vehicle": vehicle}, "--vehicle")
-    # The personality file goes *under* the scenario and --set, so a scenario may override it.
+
+    def stack(personality_file: Path | None, under: Layers | None = None) -> Layers:
+        layers = (under or Layers()).add_file(defaults)
+        if personality_file is not None:  # under the scenario and --set, so a scenario may override it
+            layers.add_file(personality_file)
+        if scenario is not None:
+            layers.add_file(scenario)
+        layers.add_sets(list(sets))
+        if personality is not None:
+            layers.add({"personality": personality}, "--personality")
+        if vehicle is not None:
+            layers.add({"vehicle": vehicle}, "--vehicle")
+        for mapping, source in overrides:
+            layers.add(mapping, source)
+        return layers
+
+    top = stack(None)
     pers = top.get("personality")
     if pers not in PERSONALITIES:
         raise ConfigError(f"{top.source_of('personality')}: personality: {pers!r} is not one of "
                           f"{list(PERSONALITIES)}")
-    layers = Layers()
-    veh = top.get("vehicle")
+    layers = stack(MOCK_CONFIG_DIR / f"{pers}.yaml")
+    veh = layers.get("vehicle")
     if not isinstance(veh, str):
-        raise ConfigError(f"{top.source_of('vehicle')}: vehicle: expected a vehicle name or file, got {veh!r}")
+        raise ConfigError(f"{layers.source_of('vehicle')}: vehicle: expected a vehicle name or file, got {veh!r}")
     vfile = vehicle_file(veh)
-    vdata = read_yaml(vfile)
-    layers.add(vdata, str(vfile), ("plant",))
-    layers.add_file(defaults)
-    layers.add_file(MOCK_CONFIG_DIR / f"{pers}.yaml")
-    if scenario is not None:
-        layers.add_file(scenario)
-    layers.add_sets(list(sets))
-    if personality is not None:
-        layers.add({"personality": personality}, "--personality")
-    if vehicle is not None:
-        layers.add({"vehicle": vehicle}, "--vehicle")
-    for mapping, source in overrides:
-        layers.add(mapping, source)
-    cfg = build(MockConfig, layers.data, layers)
+    full = stack(MOCK_CONFIG_DIR / f"{pers}.yaml", Layers().add(read_yaml(vfile), str(vfile), ("plant",)))
+    cfg = build(MockConfig, full.data, full)
     try:
         cfg.payload_schedule()
     except ValueError as exc:
-        raise ConfigError(f"{layers.source_of('payload')}: {exc}") from None
+        raise ConfigError(f"{full.source_of('payload')}: {exc}") from None
     return cfg

@@ -28,7 +28,8 @@ hover_throttle`` (up to motor lag). f ∈ [0, 1] (a physical, convex, monotonic 
 h² ≤ w ≤ h. ω_cmd = √(T_i/b); ω_max = √(T_max/(4b)).
 
 **Body dynamics.** m v̇ = R (0, 0, −ΣT) + F_drag + (0, 0, m g) + m a_dist;
-J ω̇ = τ − ω × (J ω + h_r) + J α_dist; q̇ = ½ q ⊗ (0, ω). Linear drag in the body frame:
+J ω̇ = τ − K_ω ω − ω × (J ω + h_r) + J α_dist (K_ω: ``airframe.angular_damping_n_m_per_rad_s``, PX4
+SIH's SIH_KDW); q̇ = ½ q ⊗ (0, ω). Linear drag in the body frame:
 F_drag = R (−c ⊙ Rᵀ(v − v_wind)). Integration: semi-implicit Euler at fixed dt — ω first, then q by
 the exact rotation exp(½ ω dt) and renormalized, and position/velocity under the step's constant
 acceleration (exact for free fall).
@@ -187,6 +188,7 @@ class Multirotor:
             ixx, iyy, izz, 1.0 / ixx, 1.0 / iyy, 1.0 / izz,
             cx, cy, cz, cx == cy == cz,
             MPC_THR_MIN + 0.3 * (params.hover_throttle - MPC_THR_MIN), af.land_detect_time_s,
+            *af.angular_damping_n_m_per_rad_s,
         )
         self._rate = RateControl(af.rate_control)
         self.reset(initial if initial is not None else MultirotorState())
@@ -414,7 +416,7 @@ class Multirotor:
             wnx = wny = wnz = 0.0
         thr = 0.0 if thrust_norm < 0.0 else (1.0 if thrust_norm > 1.0 else thrust_norm)
         (h, hh2, m_inv, g, w_max, f, f1, keep, avg, b, bl, d, jr, ixx, iyy, izz, jx_inv, jy_inv, jz_inv,
-         cx, cy, cz, drag_iso, low_thr, land_time) = self._k
+         cx, cy, cz, drag_iso, low_thr, land_time, kwx, kwy, kwz) = self._k
         x = self._x
         px, py, pz, vx, vy, vz, qw, qx, qy, qz, wx, wy, wz, o1, o2, o3, o4 = x
         on_ground = self._on_ground
@@ -481,12 +483,12 @@ class Multirotor:
             return
         self._on_ground = False
 
-        # --- rotational dynamics: J ω̇ = τ − ω × (J ω + h_r) + J α_dist
+        # --- rotational dynamics: J ω̇ = τ − K_ω ω − ω × (J ω + h_r) + J α_dist
         hr = -jr * (m1 + m2 - m3 - m4)
         hx, hy, hz = ixx * wx, iyy * wy, izz * wz + hr
-        dwx = (bl * (-s1 + s2 + s3 - s4) - (wy * hz - wz * hy)) * jx_inv + dax
-        dwy = (bl * (s1 - s2 + s3 - s4) - (wz * hx - wx * hz)) * jy_inv + day
-        dwz = (d * (s1 + s2 - s3 - s4) - (wx * hy - wy * hx)) * jz_inv + daz
+        dwx = (bl * (-s1 + s2 + s3 - s4) - kwx * wx - (wy * hz - wz * hy)) * jx_inv + dax
+        dwy = (bl * (s1 - s2 + s3 - s4) - kwy * wy - (wz * hx - wx * hz)) * jy_inv + day
+        dwz = (d * (s1 + s2 - s3 - s4) - kwz * wz - (wx * hy - wy * hx)) * jz_inv + daz
         wx, wy, wz = wx + h * dwx, wy + h * dwy, wz + h * dwz
         self._alpha = (dwx, dwy, dwz)
 

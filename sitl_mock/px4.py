@@ -27,6 +27,14 @@ seen to do (``/work/shared/spec/autopilot-mavlink.md``, "Observed"), which wins 
   mode change or on disarm (the failsafe framework's "clear on mode change or disarm");
 * auto-disarm (Commander ``_auto_disarm_landed``): landed for COM_DISARM_PRFLT after arming without
   having taken off, or for COM_DISARM_LAND after a landing;
+* after a disarm the user intention returns to the last mode the user chose that does not prevent
+  arming (``UserModeIntention``: ``_nav_state_after_disarming``, Hold at boot; AUTO.LAND, AUTO.RTL
+  and AUTO.TAKEOFF are never stored): after NAV_LAND from OFFBOARD and "Disarmed by landing" the
+  HEARTBEAT shows OFFBOARD (393216), base_mode 0x01 — and system_status 0 (UNINIT) until the next
+  accepted mode change or arming (observed: ../shared/sitl/px4-sih-*.mcap, four flights);
+* besides the dialect's messages, the link carries LINK_NODE_STATUS (8, 1 Hz), TIME_ESTIMATE_TO_TARGET
+  (380, 0.5 Hz), EVENT (410, on events), CURRENT_EVENT_SEQUENCE (411, every 3 s) and CURRENT_MODE
+  (436, 0.5 Hz), as the real SITL sends them (:mod:`sitl_mock.extra_messages`; contents below);
 * target checks (``evaluate_target_ok``): commands must name target_system 1 (0 only for
   REQUEST_AUTOPILOT_CAPABILITIES) and target_component 1 or 0, else they are ignored without an ACK
   (newest receiver). This is stricter than "target_system 1 or 0" on purpose: a client that
@@ -40,6 +48,7 @@ from typing import ClassVar
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from sitl_mock import extra_messages as xm
 from sitl_mock.autopilot import (
     AttitudeSetpoint,
     Autopilot,
@@ -73,6 +82,30 @@ _MANUAL_MODES = frozenset({"MANUAL", "ALTCTL", "POSCTL", "STABILIZED", "ACRO"})
 #: COM_OBL_RC_ACT → failsafe nav state (commander_params.c); 6 and 7 stop the motors instead.
 FAILSAFE_ACTIONS = {0: "POSCTL", 1: "ALTCTL", 2: "STABILIZED", 3: "AUTO.RTL", 4: "AUTO.LAND", 5: "AUTO.LOITER"}
 FORCE_MAGIC = 21196  #: param2 of ARM_DISARM that forces a disarm
+#: Modes the user intention does not return to after a disarm (modePreventsArming, isTakeOffIntended).
+_NOT_AFTER_DISARM = frozenset({"AUTO.LAND", "AUTO.RTL", "AUTO.TAKEOFF"})
+#: CURRENT_MODE.standard_mode per nav state (MAV_STANDARD_MODE; observed: LOITER and OFFBOARD 0, LAND 7).
+_STANDARD_MODES = {"POSCTL": 1, "ALTCTL": 4, "AUTO.RTL": 5, "AUTO.MISSION": 6, "AUTO.LAND": 7, "AUTO.TAKEOFF": 8}
+#: EVENT messages (PX4's events interface: id, log_levels, arguments) the real SITL sent, by what
+#: preceded them in the recordings (../shared/sitl/px4-sih-*.mcap); the ids are PX4's event hashes,
+#: their names are not on the link. ``checks_*``: the arming-check report PX4 sends when a client
+#: first speaks and about 1 s after a mode change (disarmed / armed variants).
+EVENTS: dict[str, list[tuple[int, int, bytes]]] = {
+    "mode_offboard": [(26266355, 102, bytes([4]))],
+    "armed": [(21054825, 102, b"")],
+    "mode_land": [(20099806, 102, b"")],
+    "landing_detected": [(26622124, 102, b"")],
+    "checks_disarmed": [(27825120, 136, bytes.fromhex("000000000080000000b07b7f80b07b7f80")),
+                        (17154777, 102, bytes.fromhex("0800000014")), (17231145, 68, bytes.fromhex("ffffffff07")),
+                        (23579003, 102, bytes.fromhex("ffffffff0c")), (18691879, 136, bytes.fromhex("000a0c0238"))],
+    "checks_armed": [(27825120, 136, bytes.fromhex("000000100080000000b03b7f80b03b7f80")),
+                     (17154777, 102, bytes.fromhex("0800000014")), (19865031, 51, bytes.fromhex("0040000014")),
+                     (17231145, 68, bytes.fromhex("ffffffff07")), (23579003, 102, bytes.fromhex("ffffffff0c")),
+                     (18691879, 136, bytes.fromhex("000a0c0238"))],
+}
+#: The arming-check report follows a mode change after this long, µs (observed 0.94-1.5 s).
+_CHECKS_AFTER_US = 1_000_000
+_NEVER_US = 1 << 62
 _HASH = 0x4D4F434B  # _HASH_CHECK value (any constant: the parameter set never changes shape)
 
 
@@ -112,6 +145,16 @@ class Px4(Autopilot):
         self._taken_off = False
         self._landed_us = 0
         self._takeoff_alt_m = pcfg.params.MIS_TAKEOFF_ALT
+        #: Commander's intention after a disarm (UserModeIntention::_nav_state_after_disarming).
+        self._mode_after_disarm = "AUTO.LOITER"
+        #: HEARTBEAT system_status reads UNINIT (0) after a landing disarm until a mode change / arming.
+        self._status_uninit = False
+        self._event_seq = 0
+        self._checks_due_us = _NEVER_US
+        #: Links that have heard from a client (the first message triggers the arming-check report).
+        self._heard: set[int] = set()
+        #: (t_us, bytes out, bytes in) at the last LINK_NODE_STATUS, per link.
+        self._link_rates: dict[int, tuple[int, int, int]] = {}
         self.enter_task("hold", 0)
 
     # ------------------------------------------------------------------ state reporting
@@ -125,6 +168,8 @@ class Px4(Autopilot):
             base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
         if self.failsafe:
             status = mavlink.MAV_STATE_CRITICAL
+        elif self._status_uninit:
+            status = mavlink.MAV_STATE_UNINIT
         else:
             status = mavlink.MAV_STATE_ACTIVE if self.armed else mavlink.MAV_STATE_STANDBY
         return mav.heartbeat_encode(mavlink.MAV_TYPE_QUADROTOR, self.AUTOPILOT, base,
@@ -174,10 +219,18 @@ class Px4(Autopilot):
         if self.armed and not self._mode_can_run(mode):
             return R.MAV_RESULT_TEMPORARILY_REJECTED
         self.user_mode = mode
+        if mode not in _NOT_AFTER_DISARM:
+            self._mode_after_disarm = mode
+        self._status_uninit = False
         if self.failsafe:
             self.failsafe = None
             self.veh.record("failsafe", "cleared by mode change")
         self._set_nav(mode)
+        if mode == "OFFBOARD":
+            self.event("mode_offboard")
+        elif mode == "AUTO.LAND":
+            self.event("mode_land")
+        self._checks_due_us = self.veh.t_us + _CHECKS_AFTER_US
         return R.MAV_RESULT_ACCEPTED
 
     def _do_set_mode(self, base: int, main: int, sub: int) -> int:
@@ -207,6 +260,8 @@ class Px4(Autopilot):
                 self.statustext(f"Preflight Fail: {why}", mavlink.MAV_SEVERITY_CRITICAL)
                 return R.MAV_RESULT_TEMPORARILY_REJECTED
             self.set_armed(True, "external command")
+            self._status_uninit = False
+            self.event("armed")
             self._taken_off = False
             self._landed_us = 0
             self._was_landed = self.phys.landed
@@ -229,10 +284,64 @@ class Px4(Autopilot):
         if self.failsafe:
             self.failsafe = None
             self.veh.record("failsafe", "cleared by disarm")
+        self.user_mode = self._mode_after_disarm  # Commander's user intention on disarm (observed: OFFBOARD)
+        self._status_uninit = reason == "landing"
         self._set_nav(self.user_mode)
+
+    # ------------------------------------------------------------------ events and the extra messages
+    def event(self, kind: str) -> None:
+        """Send the EVENT message(s) PX4 sent on *kind* (:data:`EVENTS`) on every link."""
+        t_ms = self.veh.t_us // 1000
+        for event_id, levels, args in EVENTS[kind]:
+            self._event_seq = (self._event_seq + 1) & 0xFFFF
+            for link in self.veh.links:
+                link.send(xm.EVENT(0, 0, event_id, t_ms, self._event_seq, levels, list(args.ljust(40, b"\0"))))
+
+    def build(self, link: Link, msg_id: int, t_us: int) -> Msg | None:
+        if msg_id == xm.LINK_NODE_STATUS.id:  # type: ignore[attr-defined]
+            return self._link_node_status(link, t_us)
+        if msg_id == xm.TIME_ESTIMATE_TO_TARGET.id:  # type: ignore[attr-defined]
+            return xm.TIME_ESTIMATE_TO_TARGET(self._safe_return_s(), -1, -1, -1, -1)
+        if msg_id == xm.CURRENT_EVENT_SEQUENCE.id:  # type: ignore[attr-defined]
+            return xm.CURRENT_EVENT_SEQUENCE(self._event_seq, 0)
+        if msg_id == xm.CURRENT_MODE.id:
+            return xm.CURRENT_MODE(_STANDARD_MODES.get(self.nav_mode, 0), custom_mode_of(self.nav_mode),
+                                   custom_mode_of(self.user_mode))
+        return super().build(link, msg_id, t_us)
+
+    def _link_node_status(self, link: Link, t_us: int) -> Msg:
+        """Bytes/s out and in since the previous one, frames sent and received on *link* (PX4 fills
+        the buffer and error fields with 0 on a UDP link: observed)."""
+        tstats, mav = link.conn.transport.stats, link.mav
+        last_t, last_out, last_in = self._link_rates.get(id(link), (0, 0, 0))
+        span_s = (t_us - last_t) * 1e-6
+        tx = round((tstats.bytes_out - last_out) / span_s) if span_s > 0 else 0
+        rx = round((tstats.bytes_in - last_in) / span_s) if span_s > 0 else 0
+        self._link_rates[id(link)] = (t_us, tstats.bytes_out, tstats.bytes_in)
+        return xm.LINK_NODE_STATUS(t_us // 1000, 0, 0, tx, rx, 0, 0, 0, mav.total_packets_sent & 0xFFFFFFFF,
+                                   link.conn.codec.stats.frames_ok & 0xFFFFFFFF, 0)
+
+    def _safe_return_s(self) -> int:
+        """TIME_ESTIMATE_TO_TARGET.safe_return as PX4's RTL time estimate: 0 on the ground (observed),
+        else RTL_TIME_MARGIN + RTL_TIME_FACTOR × (climb to RTL_RETURN_ALT when farther than
+        RTL_MIN_DIST + the way home at MPC_XY_CRUISE + the descent at MPC_Z_V_AUTO_DN), s."""
+        if self.phys.landed:
+            return 0
+        p = self.params
+        x, y, z = self.phys.pos_ned_m
+        dist, height = math.hypot(x, y), -z
+        climb = 0.0
+        if dist > float(p["RTL_MIN_DIST"].value):
+            climb = max(0.0, float(p["RTL_RETURN_ALT"].value) - height) / float(p["MPC_Z_V_AUTO_UP"].value)
+            height = max(height, float(p["RTL_RETURN_ALT"].value))
+        t = climb + dist / float(p["MPC_XY_CRUISE"].value) + max(height, 0.0) / float(p["MPC_Z_V_AUTO_DN"].value)
+        return round(int(p["RTL_TIME_MARGIN"].value) + float(p["RTL_TIME_FACTOR"].value) * t)
 
     # ------------------------------------------------------------------ inbound
     def handle(self, link: Link, msg: Msg) -> None:
+        if id(link) not in self._heard:  # a client spoke on this link for the first time
+            self._heard.add(id(link))
+            self.event("checks_armed" if self.armed else "checks_disarmed")
         kind = msg.get_type()
         if kind in ("COMMAND_LONG", "COMMAND_INT"):
             self._command(link, msg, kind == "COMMAND_INT")
@@ -386,12 +495,16 @@ class Px4(Autopilot):
 
     def update(self, t_us: int) -> None:
         landed = self.phys.landed
+        if t_us >= self._checks_due_us:
+            self._checks_due_us = _NEVER_US
+            self.event("checks_armed" if self.armed else "checks_disarmed")
         if self.armed:
             if self._was_landed and not landed:
                 self._taken_off = True
                 self.statustext("Takeoff detected")
             elif landed and not self._was_landed:
                 self.statustext("Landing detected")
+                self.event("landing_detected")
             self._auto_disarm(t_us, landed)
         self._was_landed = landed
         if not self.armed:

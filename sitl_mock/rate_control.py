@@ -9,6 +9,12 @@ with the integrator frozen while landed, and not driven further into a saturatio
 on the previous step (PX4's ``control_allocator_status.unallocated_torque`` feedback). The D term acts
 on the measured angular acceleration, not on the error (no derivative kick on setpoint steps).
 
+Optional stages (``RateControlGains``; all off by default, and then they cost nothing):
+
+* ``error_cutoff_hz`` — a first-order low-pass on the error of the P term (ArduPilot ATC_RAT_*_FLTE);
+* ``yaw_torque_cutoff_hz`` — a first-order low-pass on the yaw torque output (PX4 MC_YAW_TQ_CUTOFF,
+  ``mc_rate_control``'s ``_output_lpf_yaw``, an AlphaFilter).
+
 :func:`mix_quad_x` is PX4's ``ControlAllocationSequentialDesaturation::mixAirmodeDisabled`` (MC_AIRMODE
 = 0) for the normalized quad-X matrix, motors in PX4 order (see :mod:`sitl_mock.multirotor`)::
 
@@ -53,13 +59,19 @@ _THRUST_Z: Motors = (-1.0, -1.0, -1.0, -1.0)
 class RateControl:
     """PID on body-rate error (FRD, rad/s) → normalized torque (−1..1 per axis)."""
 
-    __slots__ = ("_int", "_sat", "d", "ff", "i", "int_lim", "p")
+    __slots__ = ("_err", "_err_fc", "_int", "_sat", "_shaped", "_yaw_fc", "_yaw_out", "d", "ff", "i", "int_lim", "p")
 
     def __init__(self, gains: RateControlGains) -> None:
         self.p, self.i, self.d = gains.p, gains.i, gains.d
         self.ff, self.int_lim = gains.ff, gains.int_lim
+        self._err_fc = gains.error_cutoff_hz
+        self._yaw_fc = gains.yaw_torque_cutoff_hz
+        #: The error filter is on (see the module docstring).
+        self._shaped = any(self._err_fc)
         self._int = [0.0, 0.0, 0.0]
         self._sat: Saturation = _NO_SATURATION
+        self._err = [0.0, 0.0, 0.0]
+        self._yaw_out = 0.0
 
     @property
     def integral(self) -> Vec3:
@@ -67,7 +79,21 @@ class RateControl:
         return (self._int[0], self._int[1], self._int[2])
 
     def reset_integral(self) -> None:
+        """Clear the integrators and the optional stages' filter states (PX4 does so while disarmed)."""
         self._int = [0.0, 0.0, 0.0]
+        self._err = [0.0, 0.0, 0.0]
+        self._yaw_out = 0.0
+
+    def _filter_error(self, e: Vec3, dt_s: float) -> Vec3:
+        """The optional first-order error filter (per axis; an axis with cutoff 0 passes through)."""
+        err = self._err
+        for k in range(3):
+            fc = self._err_fc[k]
+            if fc > 0.0:
+                err[k] += dt_s / (dt_s + 1.0 / (2.0 * math.pi * fc)) * (e[k] - err[k])
+            else:
+                err[k] = e[k]
+        return (err[0], err[1], err[2])
 
     def set_saturation(self, saturation: Saturation) -> None:
         """Mixer feedback for anti-windup: +1/−1 where more positive/negative torque was not achieved."""
@@ -82,14 +108,19 @@ class RateControl:
         d0, d1, d2 = self.d
         f0, f1, f2 = self.ff
         w0, w1, w2 = rate_frd_rad_s
-        s0, s1, s2 = rate_sp_frd_rad_s
         a0, a1, a2 = angular_accel_frd_rad_s2
         integ = self._int
         g0, g1, g2 = integ
+        s0, s1, s2 = rate_sp_frd_rad_s
         e0, e1, e2 = s0 - w0, s1 - w1, s2 - w2
-        t0 = p0 * e0 + g0 - d0 * a0 + f0 * s0
-        t1 = p1 * e1 + g1 - d1 * a1 + f1 * s1
-        t2 = p2 * e2 + g2 - d2 * a2 + f2 * s2
+        q0, q1, q2 = self._filter_error((e0, e1, e2), dt_s) if self._shaped else (e0, e1, e2)
+        t0 = p0 * q0 + g0 - d0 * a0 + f0 * s0
+        t1 = p1 * q1 + g1 - d1 * a1 + f1 * s1
+        t2 = p2 * q2 + g2 - d2 * a2 + f2 * s2
+        if self._yaw_fc > 0.0:
+            a = dt_s / (dt_s + 1.0 / (2.0 * math.pi * self._yaw_fc))
+            self._yaw_out += a * ((-1.0 if t2 < -1.0 else (1.0 if t2 > 1.0 else t2)) - self._yaw_out)
+            t2 = self._yaw_out
         if not landed:
             i0, i1, i2 = self.i
             l0, l1, l2 = self.int_lim

@@ -21,13 +21,14 @@ from typing import Any
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from offboard.frames import euler_from_quat, rotate
+from sitl_mock import extra_messages
 from sitl_mock.config import BatteryConfig, HomeConfig, StreamRates
 from sitl_mock.multirotor import Multirotor
 
 Vec3 = tuple[float, float, float]
 
 #: Message ids of every stream a personality may carry, by the names used in config/mock/*.yaml.
-STREAM_IDS: dict[str, int] = {name: getattr(mavlink, f"MAVLINK_MSG_ID_{name}")
+STREAM_IDS: dict[str, int] = {name: getattr(mavlink, f"MAVLINK_MSG_ID_{name}", extra_messages.ID_BY_NAME.get(name))
                               for name in StreamRates.__slots__}  # type: ignore[attr-defined]
 STREAM_NAMES: dict[int, str] = {v: k for k, v in STREAM_IDS.items()}
 

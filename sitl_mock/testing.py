@@ -37,8 +37,9 @@ def free_port(kind: int = socket.SOCK_DGRAM) -> int:
 
 
 def mock_config(personality: str = "px4", sets: Sequence[str] = (), speedup: float = 1e9,
-                udp: bool = True, tcp: bool = False) -> tuple[MockConfig, int, int]:
-    """(config, vehicle port, client port) with UDP (and/or TCP) on fresh ports.
+                udp: bool = True, tcp: bool = False, vehicle: str | None = None) -> tuple[MockConfig, int, int]:
+    """(config, vehicle port, client port) with UDP (and/or TCP) on fresh ports; *vehicle* None:
+    the personality's default vehicle.
 
     UDP: the vehicle listens on the first port and sends to the second (PX4 style). TCP: the
     vehicle serves on the first port (the second is unused).
@@ -51,7 +52,7 @@ def mock_config(personality: str = "px4", sets: Sequence[str] = (), speedup: flo
         link["udp_send"] = f"127.0.0.1:{p_client}"
     if tcp:
         link["tcp"] = f"127.0.0.1:{p_vehicle if not udp else free_port(socket.SOCK_STREAM)}"
-    cfg = load_mock_config(personality, sets=sets,
+    cfg = load_mock_config(personality, vehicle, sets=sets,
                            overrides=[({"link": link, "time": {"speedup": speedup}}, "mock_config()")])
     return cfg, p_vehicle, p_client
 

@@ -35,7 +35,8 @@ async def test_px4_full_flight() -> None:
     run = await run_demo("px4")
     m = run.metrics
     _assert_good_flight(m)
-    assert m["mode_changes"] == ["AUTO.LOITER", "OFFBOARD", "AUTO.LAND"]
+    # After "Disarmed by landing" PX4 returns to the mode the user last chose (OFFBOARD), as the real SITL.
+    assert m["mode_changes"] == ["AUTO.LOITER", "OFFBOARD", "AUTO.LAND", "OFFBOARD"]
     # The response may overshoot the 30° command by a little, never by much.
     assert m["max_tilt_rad"] <= TILT_LIMIT + math.radians(3)
 

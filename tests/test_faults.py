@@ -255,7 +255,7 @@ async def test_second_vehicle_on_the_same_port_is_ignored(tmp_path: Path, pinned
     run = await run_demo("px4", during=during, sets=sets, record=path)
     _assert_good_flight(run.metrics)
     res = run.result
-    assert res.modes == ["AUTO.LOITER", "OFFBOARD", "AUTO.LAND"]
+    assert res.modes == ["AUTO.LOITER", "OFFBOARD", "AUTO.LAND", "OFFBOARD"]  # OFFBOARD again after the landing disarm
     assert _events(res, "connected to system 1")
     ls = res.link_stats
     assert ls["filtered_by_system"].get(2, 0) > 3000 and set(ls["filtered_by_system"]) == {2}

@@ -121,7 +121,8 @@ def test_hil_run_two_controllers_in_parallel_writes_results_junit_and_report(
                 "thrust_effort_rms", "rate_effort_rms_rad_s", "loop_rate_hz", "latency_p99_ms", "mode_change_count",
                 "failsafe_count", "segments"):
         assert key in m, key
-    assert m["final_mode"] == "AUTO.LAND" and m["loop_rate_hz"] == pytest.approx(100.0, rel=0.01)
+    assert m["handover_mode"] == "AUTO.LAND" and m["final_mode"] == "OFFBOARD"  # PX4 after the landing disarm
+    assert m["loop_rate_hz"] == pytest.approx(100.0, rel=0.01)
     cases = _junit(out / "junit.xml")
     assert len(cases) == 2 and not any(c.find("failure") is not None for c in cases)
     # Each flight is recorded (flight.mcap); its hover metrics recomputed from the MCAP are the live ones.

@@ -100,7 +100,7 @@ def test_sampled_values_reach_the_mock_and_the_controller(tmp_path: Path) -> Non
     assert nom.plant_curve_factor == pytest.approx(2.0 / 3.0)
     mock, offb, derived = overrides({"mass_rel": 0.25, "hover_throttle_rel": 0.25, "wind_speed_m_s": 5.0,
                                      "wind_direction_deg": 90.0, "latency_ms": 30.0, "loss_pct": 10.0}, nom, 42)
-    cfg = load_mock_config("px4", overrides=[(mock, "test")])
+    cfg = load_mock_config("px4", overrides=[(spec.scenario.mock, spec.scenario.path), (mock, "test")])
     # Same motors: the curve factor stays 2/3 and the 2.5 kg vehicle hovers where (2/3) u^2 + u/3 = 2.5 g / 58.86.
     assert thrust_curve_factor(cfg.plant) == pytest.approx(2.0 / 3.0)
     u = max(np.roots([2 / 3, 1 / 3, -2.5 * 9.81 / 58.86]))

@@ -184,7 +184,7 @@ async def test_demo_flight_under_a_10k_frames_per_second_flood(tmp_path: Path) -
     _assert_good_flight(run.metrics)
     res, flood, conn = run.result, seen["flood"], seen["conn"]
     ls = res.link_stats
-    assert res.modes == ["AUTO.LOITER", "OFFBOARD", "AUTO.LAND"]
+    assert res.modes == ["AUTO.LOITER", "OFFBOARD", "AUTO.LAND", "OFFBOARD"]  # OFFBOARD again after the landing disarm
     sim_s = run.mock.sim_time_s - seen["t0"]
     assert sum(flood.sent.values()) >= 100 * round(sim_s / PERIOD_S) - 100  # ≥ 10,000 frames per second
     # Unread: what the kernel dropped (≤ 8 frames a datagram) and the last bursts, sent after the

@@ -18,8 +18,14 @@ ACCEPTED, FAILED, UNSUPPORTED = 0, 4, 3
 GUIDED, LOITER, STABILIZE = 4, 5, 0
 
 
+#: The numbers below are the paper quadrotor's (2 kg, thrust/weight 3, hover 0.5), not the
+#: personality's default SITL airframe (tests/test_mock_sitl_vehicles.py covers those).
+VEHICLE = "quad-x"
+#: ... whose hover thrust the autopilot is told (config/mock/ardupilot.yaml has the SITL quad's 0.39).
+HOVER = "ardupilot.params.MOT_THST_HOVER=0.5"
+
 async def start(sets: Sequence[str] = ()) -> tuple[MockVehicle, Gcs]:
-    cfg, port, _ = mock_config("ardupilot", sets, udp=False, tcp=True)
+    cfg, port, _ = mock_config("ardupilot", [HOVER, *sets], udp=False, tcp=True, vehicle=VEHICLE)
     veh = MockVehicle(cfg)
     await veh.start()
     gcs = Gcs(f"tcp:127.0.0.1:{port}")

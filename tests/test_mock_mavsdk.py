@@ -79,6 +79,7 @@ async def test_mavsdk_arms_flies_rates_holds_lands_and_disarms() -> None:
             assert not await tel.armed()
     kinds = [(e.kind, e.detail) for e in veh.events if e.kind in ("mode", "arming")]
     assert ("mode", "OFFBOARD") in kinds and ("mode", "AUTO.LAND") in kinds
-    assert kinds[-1] == ("arming", "disarmed (landing)")
+    # PX4's UserModeIntention: after the disarm, back to the last mode chosen that allows arming (Hold).
+    assert kinds[-2:] == [("arming", "disarmed (landing)"), ("mode", "AUTO.LOITER")]
     assert veh.counters.commands_by_result.get("MAV_RESULT_ACCEPTED", 0) >= 4
     assert time.monotonic() - wall0 < 30.0

@@ -48,7 +48,11 @@ def ground_station_script(port: int, key: bytes | None = None) -> dict[str, Any]
                 if msg is None:
                     continue
                 kind = msg.get_type()
-                if kind != "BAD_DATA":
+                if kind.startswith("UNKNOWN_"):
+                    # Outside this dialect (PX4's ids 8, 380, 410, 411, 436): pymavlink cannot check the
+                    # signature of a frame it cannot decode; the frame's signed flag must still be set.
+                    seen["signed" if msg.get_msgbuf()[2] & 0x01 else "unsigned"] += 1
+                elif kind != "BAD_DATA":
                     seen["signed" if msg.get_signed() else "unsigned"] += 1
                 if kind == "LOCAL_POSITION_NED":
                     seen["min_z"] = min(seen["min_z"], msg.z)

@@ -24,6 +24,10 @@ from sitl_mock.multirotor import Multirotor, MultirotorState, load_vehicle
 from sitl_mock.testing import Gcs, LockstepController, mock_config
 from sitl_mock.vehicle import MockVehicle
 
+#: The numbers below are the paper quadrotor's (2 kg, thrust/weight 3, hover 0.5), not the
+#: personality's default SITL airframe (tests/test_mock_sitl_vehicles.py covers those).
+VEHICLE = "quad-x"
+
 NO_DRAG = "airframe.drag_coeff_frd_n_per_m_s=[0, 0, 0]"
 ALT = (0.0, 0.0, -10.0)  # NED m
 G = 9.81  # config/vehicles/quad-x.yaml gravity_m_s2
@@ -144,7 +148,7 @@ def test_impossible_payloads_raise_and_change_nothing(payload: float, inertia: A
 
 # ---------------------------------------------------------------------------------------- config
 def payload_cfg(events: Any, source: str = "scenario.yaml") -> Any:
-    return load_mock_config("px4", overrides=[({"payload": events}, source)])
+    return load_mock_config("px4", VEHICLE, overrides=[({"payload": events}, source)])
 
 
 def test_the_schedule_accepts_kilograms_and_percent_and_adds_up() -> None:
@@ -198,7 +202,7 @@ T_EVENT_MS = 302  # not a multiple of the 4 ms frame: applied inside a frame, at
 
 async def test_the_vehicle_applies_the_event_at_its_step_in_lockstep_and_records_it(tmp_path: Path) -> None:
     payload = f"payload=[{{t_s: {T_EVENT_MS / 1000}, add_mass_pct: 30}}]"
-    cfg, p_vehicle, p_client = mock_config("px4", [*LOCKSTEP, payload])
+    cfg, p_vehicle, p_client = mock_config("px4", [*LOCKSTEP, payload], vehicle=VEHICLE)
     at_event: dict[str, Any] = {}
     frames: dict[int, tuple[float, tuple[float, float, float]]] = {}
     path = tmp_path / "mock.mcap"
@@ -246,7 +250,7 @@ async def test_the_vehicle_applies_the_event_at_its_step_in_lockstep_and_records
 
 
 async def test_an_event_at_t_0_applies_before_the_first_step() -> None:
-    cfg, _, _ = mock_config("px4", [*LOCKSTEP, "payload=[{t_s: 0.0, add_mass_kg: 0.4}]"])
+    cfg, _, _ = mock_config("px4", [*LOCKSTEP, "payload=[{t_s: 0.0, add_mass_kg: 0.4}]"], vehicle=VEHICLE)
     async with MockVehicle(cfg) as veh:
         assert veh.physics.mass_kg == pytest.approx(2.4, rel=1e-12) and veh.physics.t_s == 0.0
         assert [(e.t_s, e.detail) for e in veh.events_of("payload")] == [(0.0, "+0.40 kg at 0.000 s (mass 2.400 kg)")]

@@ -22,8 +22,12 @@ ACCEPTED, TEMP_REJECTED, DENIED, UNSUPPORTED, FAILED = 0, 1, 2, 3, 4
 HOLD, OFFBOARD, POSCTL, LAND = 50593792, 393216, 196608, 100925440
 
 
+#: The numbers below are the paper quadrotor's (2 kg, thrust/weight 3, hover 0.5), not the
+#: personality's default SITL airframe (tests/test_mock_sitl_vehicles.py covers those).
+VEHICLE = "quad-x"
+
 async def start(sets: Sequence[str] = ()) -> tuple[MockVehicle, Gcs]:
-    cfg, p_vehicle, p_client = mock_config("px4", sets)
+    cfg, p_vehicle, p_client = mock_config("px4", sets, vehicle=VEHICLE)
     gcs = Gcs(f"udpin:127.0.0.1:{p_client}", ("127.0.0.1", p_vehicle))
     await gcs.__aenter__()
     veh = MockVehicle(cfg)

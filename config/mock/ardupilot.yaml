@@ -1,6 +1,7 @@
 # ArduPilot (ArduCopter) personality. Sources: ArduCopter/GCS_MAVLink_Copter.cpp, mode_guided.cpp,
 # libraries/GCS_MAVLink/GCS_Common.cpp, ArduCopter/Parameters.cpp; observed on ArduCopter 4.7.0-dev SITL
 # (/work/shared/spec/autopilot-mavlink.md).
+vehicle: ardupilot-sitl-quad      # config/vehicles/<name>.yaml or a path: ArduPilot SITL's `quad` model
 link:
   udp_listen: null               # ArduPilot SITL serves TCP; add --udp-listen for UDP as well
   udp_send: null
@@ -30,7 +31,10 @@ ardupilot:
     WPNAV_SPEED_DN: 150.0        # cm/s
     LAND_SPEED: 50.0             # cm/s
     RTL_ALT: 1500.0              # cm
-    MOT_THST_HOVER: 0.5          # the mock's quad-x hovers at 0.5 (ArduCopter's SITL quad reads 0.38)
+    MOT_THST_HOVER: 0.39         # the real SITL's learned value (PARM in ../shared/sitl/ardupilot-hil-session.BIN)
+    ATC_ACCEL_R_MAX: 110000.0    # cdeg/s^2, rate-target acceleration limits (ArduCopter defaults, as logged)
+    ATC_ACCEL_P_MAX: 110000.0
+    ATC_ACCEL_Y_MAX: 27000.0
   ekf_ready_s: 5.0               # real SITL: 20-40 s; short so tests are quick
   takeoff_spool_s: 3.0           # observed: the climb starts ~3 s after the NAV_TAKEOFF ACK
   default_takeoff_alt_m: 2.5

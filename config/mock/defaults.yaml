@@ -2,7 +2,6 @@
 # ardupilot.yaml) override these; a mock scenario file (--scenario) and --set KEY=VALUE override both.
 # Units are in the key names; frames: NED world, FRD body (MAVLink's).
 personality: px4                 # px4 | ardupilot
-vehicle: quad-x                  # config/vehicles/<name>.yaml or a path
 physics_dt_s: 0.001              # 1 kHz rigid-body step (sitl_mock/multirotor.py), whole microseconds
 initial:
   position_ned_m: [0.0, 0.0, 0.0]   # relative to home; z = 0 is on the ground

@@ -1,6 +1,7 @@
 # PX4 personality (default). Sources: src/modules/mavlink/mavlink_main.cpp (MAVLINK_MODE_ONBOARD
 # stream rates), src/modules/commander/commander_params.c and mc_pos_control params (defaults),
 # ROMFS/px4fmu_common/init.d-posix/px4-rc.mavlink (the SITL offboard link 14580 -> 14540).
+vehicle: px4-sih-quadx           # config/vehicles/<name>.yaml or a path: PX4 SIH's airframe 10040 sihsim_quadx
 link:
   udp_listen: 127.0.0.1:14580
   udp_send: 127.0.0.1:14540
@@ -22,6 +23,10 @@ px4:
     HOME_POSITION: 0.5
     ATTITUDE_TARGET: 10.0        # thrust reported as 0 on multicopters (PX4 issue #16465)
     POSITION_TARGET_LOCAL_NED: 10.0
+    LINK_NODE_STATUS: 1.0        # id 8 (common.xml, wip): seen at 1.0 Hz on the real SITL's API link
+    TIME_ESTIMATE_TO_TARGET: 0.5 # id 380: 0.5 Hz observed
+    CURRENT_EVENT_SEQUENCE: 0.3333333  # id 411: every 3 s observed
+    CURRENT_MODE: 0.5            # id 436: 0.5 Hz observed (common.xml: "nominally 0.5 Hz")
   params:
     COM_OF_LOSS_T: 1.0           # s
     COM_OBL_RC_ACT: 0            # 0 Position, 1 Altitude, 2 Stabilized, 3 Return, 4 Land, 5 Hold, 6 Terminate, 7 Disarm
@@ -31,7 +36,13 @@ px4:
     MPC_LAND_SPEED: 0.7          # m/s
     MPC_TKO_SPEED: 1.5           # m/s
     MIS_TAKEOFF_ALT: 2.5         # m
-    RTL_RETURN_ALT: 30.0         # m (PX4 default 60; lower keeps RTL tests short)
+    RTL_RETURN_ALT: 30.0         # m (the real SITL's ULog: 30)
+    RTL_MIN_DIST: 10.0           # m; the RTL time estimate (TIME_ESTIMATE_TO_TARGET), values from the ULogs:
+    RTL_TIME_FACTOR: 1.1
+    RTL_TIME_MARGIN: 100         # s (int32)
+    MPC_XY_CRUISE: 5.0           # m/s
+    MPC_Z_V_AUTO_UP: 3.0         # m/s
+    MPC_Z_V_AUTO_DN: 1.5         # m/s
   posctl_no_rc_descent_m_s: 0.5  # observed on PX4 SITL: POSCTL failsafe without RC sinks ~0.5 m/s
   flight_sw_version: [1, 16, 0]
 position_control:                # PX4 mc_pos_control / mc_att_control parameters (sitl_mock/position_control.py).

@@ -5,6 +5,7 @@
 name: demo
 mission: paper-hover
 mock:
+  vehicle: quad-x                # the paper's quadrotor as a PX4 quad-X (not the personality's default SITL airframe)
   disturbance:
     - {kind: cosine, channels: [x, y, z], amplitude: 1.0, omega_rad_s: 0.5}
 offboard: {}

@@ -5,6 +5,8 @@
 name: hover-throttle-high
 description: Paper hover point, calm air, controller model hover_throttle 0.625 (truth 0.5), linear hover map.
 mission: paper-hover
+mock:
+  vehicle: quad-x                # the paper's quadrotor as a PX4 quad-X (not the personality's default SITL airframe)
 offboard:
   controller:
     thrust_model: hover

@@ -3,6 +3,8 @@
 name: hover-throttle-low
 description: Paper hover point, calm air, controller model hover_throttle 0.375 (truth 0.5), curve map.
 mission: paper-hover
+mock:
+  vehicle: quad-x                # the paper's quadrotor as a PX4 quad-X (not the personality's default SITL airframe)
 offboard:
   controller:
     model: {hover_throttle: 0.375}

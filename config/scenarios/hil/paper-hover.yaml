@@ -5,6 +5,7 @@ description: >
   (a force in the mock's rigid-body physics), then land.
 mission: paper-hover
 mock:
+  vehicle: quad-x                # the paper's quadrotor as a PX4 quad-X (not the personality's default SITL airframe)
   disturbance:
     - {kind: cosine, channels: [x, y, z], amplitude: 1.0, omega_rad_s: 0.5}
 criteria:
