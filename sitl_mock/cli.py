@@ -5,13 +5,16 @@
     sitl-mock --lockstep --set px4.params.COM_OBL_RC_ACT=5
     sitl-mock --scenario my-mock.yaml --set wind_ned_m_s=[2,0,0] --speedup 5
     sitl-mock --record mock.mcap --set record.truth_rate_hz=100
+    sitl-mock fidelity [--recordings DIR]       # the mock vs real SITL recordings (default ../shared/sitl)
 
 Prints one line per mode, arming, failsafe or lockstep change (simulated time first). Exit status 0
 on Ctrl-C / SIGTERM, 2 on a configuration error (or a recording file that cannot be created), 1 if
-the simulation failed. ``--record FILE.mcap`` writes the links, the events and the ground truth on
-the simulated clock (:mod:`sitl_mock.recording`); Ctrl-C / SIGTERM stop the vehicle and then
-finalize the file (summary and indexes); even a hard kill leaves it readable up to about the last
-second (the open chunk is closed at least once per wall second, also while the mock is idle).
+the simulation failed. ``sitl-mock fidelity`` prints the table of :mod:`sitl_mock.fidelity` and exits 0
+if every row passes, 1 if one fails, 2 without recordings. ``--record FILE.mcap`` writes the links,
+the events and the ground truth on the simulated clock (:mod:`sitl_mock.recording`); Ctrl-C / SIGTERM
+stop the vehicle and then finalize the file (summary and indexes); even a hard kill leaves it
+readable up to about the last second (the open chunk is closed at least once per wall second, also
+while the mock is idle).
 """
 
 from __future__ import annotations
@@ -38,7 +41,8 @@ PRINTED_KINDS = frozenset({"mode", "arming", "failsafe", "lockstep"})
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="sitl-mock", description="A pure-Python MAVLink quadrotor (PX4 / ArduPilot).")
     ap.add_argument("--personality", choices=PERSONALITIES, help="autopilot to imitate (default: px4)")
-    ap.add_argument("--vehicle", help="vehicle name (config/vehicles/NAME.yaml) or file")
+    ap.add_argument("--vehicle", help="vehicle name (config/vehicles/NAME.yaml) or file (default: the "
+                    "personality's SITL airframe, px4-sih-quadx / ardupilot-sitl-quad)")
     ap.add_argument("--scenario", help="mock scenario YAML overriding config/mock/*.yaml")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="override a configuration key, e.g. px4.params.COM_OF_LOSS_T=2 (repeatable)")
@@ -149,7 +153,41 @@ async def _run(cfg: MockConfig, rec: Recorder | None) -> int:
     return 0
 
 
+#: Where the real SITL recordings are when the project sits beside the shared folder (a worktree, CI).
+DEFAULT_RECORDINGS = Path(__file__).resolve().parents[1] / ".." / "shared" / "sitl"
+
+
+def fidelity_main(argv: Sequence[str]) -> int:
+    """``sitl-mock fidelity``: the mock against the real SITL recordings, as a table."""
+    from sitl_mock.fidelity import evaluate
+
+    ap = argparse.ArgumentParser(prog="sitl-mock fidelity",
+                                 description="Compare the mock with recordings of real PX4 / ArduPilot SITL flights.")
+    ap.add_argument("--recordings", type=Path, default=DEFAULT_RECORDINGS, metavar="DIR",
+                    help="folder with px4-sih-*.mcap (+ .ulg) and ardupilot-*.mcap (default: ../shared/sitl)")
+    args = ap.parse_args(list(argv))
+    if not args.recordings.is_dir():
+        print(f"sitl-mock fidelity: no recordings folder {args.recordings}", file=sys.stderr)
+        return 2
+    notes: list[str] = []
+    try:
+        table = evaluate(args.recordings, notes)
+    except FileNotFoundError as exc:
+        print(f"sitl-mock fidelity: {exc}", file=sys.stderr)
+        return 2
+    print(table.format())
+    for note in notes:
+        print(f"note: {note}")
+    failed = sum(not r.passed for r in table.rows)
+    print(f"sitl-mock fidelity: {len(table.rows) - failed}/{len(table.rows)} rows within tolerance "
+          "(why each tolerance: docs/mock-fidelity.md)")
+    return 0 if failed == 0 else 1
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] == ["fidelity"]:
+        return fidelity_main(argv[1:])
     args = build_parser().parse_args(argv)
     try:
         cfg = config_from_args(args)

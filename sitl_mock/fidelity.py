@@ -1,0 +1,587 @@
+"""Fidelity of the mock against real SITL flights: named observables, real vs mock, with tolerances.
+
+``sitl-mock fidelity [--recordings DIR]`` (default ``../shared/sitl``) reads the recordings of the
+daemon flying a real PX4 SIH SITL and a real ArduCopter SITL (MCAP: every MAVLink frame in and out)
+and compares each with the mock flying the same vehicle (``config/mock/<personality>.yaml``'s vehicle),
+in lockstep simulated time, on named observables; it prints one table row per observable and
+recording (observable, real, mock, tolerance, pass) and exits 1 if any row fails. Why each
+tolerance is what it is: docs/mock-fidelity.md.
+
+Observables (per recording unless noted):
+
+``hover_thrust``
+    mean normalized thrust the daemon sent over the recording's hover window (the middle of the
+    flight at a steady height: |v_z| < 0.3 m/s for its central part) vs the thrust that holds the
+    mock's vehicle (its ``hover_throttle``, reached by the mock's own closed loop: see
+    :func:`mock_hover_thrust`).
+``climb_2s_at_0.75_m`` (PX4; the spec's figure, not a recording)
+    height gained by thrust 0.75, zero rates, 2 s from the ground (OFFBOARD, armed): real 5.9 m.
+``rate_tau_<axis>_ms``, ``rate_delay_<axis>_ms``
+    the body-rate response: a first-order-plus-delay ARX model ω[k+1] = a ω[k] + b ω_sp[k − d]
+    fitted (least squares, 10 ms grid) to the recorded body-rate setpoints and the rates the vehicle
+    reported (ATTITUDE rollspeed …) over a hover window, vs the same fit to the mock flying the
+    recorded setpoints open loop from the recorded initial state over the same window.
+``telemetry_<MSG>_hz``
+    rate of each message the vehicle sent on the link in the recording (message ids, so frames
+    outside the daemon's dialect count too), vs the mock's personality streaming on a fresh link
+    with the same SET_MESSAGE_INTERVAL requests the daemon made (rates scaled by the recording's
+    ATTITUDE rate / the requested one, see docs).
+``messages_missing``
+    message ids the real vehicle sent (steadily, ≥ 0.2 Hz) that the mock never sends.
+``mode_after_land_disarm`` (PX4)
+    HEARTBEAT custom_mode and armed flag after MAV_CMD_NAV_LAND and the landing disarm.
+"""
+
+from __future__ import annotations
+
+import base64
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from offboard.frames import euler_from_quat, quat_from_euler
+from offboard.mavlink.codec import MavCodec, split_frames
+from offboard.recording.reader import McapRecording
+from sitl_mock.config import MockConfig, load_mock_config
+from sitl_mock.guidance import Guidance
+from sitl_mock.multirotor import Multirotor, MultirotorState
+
+MSG_ATTITUDE = 30
+MSG_LOCAL_POSITION_NED = 32
+MSG_HEARTBEAT = 0
+MSG_COMMAND_LONG = 76
+MSG_COMMAND_INT = 75
+MAV_CMD_NAV_LAND = 21
+MAV_CMD_SET_MESSAGE_INTERVAL = 511
+MAV_CMD_DO_SET_MODE = 176
+MAV_CMD_COMPONENT_ARM_DISARM = 400
+MAV_AUTOPILOT_PX4 = 12
+Vec3 = tuple[float, float, float]
+
+
+@dataclass
+class FlightRecord:
+    """What one recording holds that the observables need (times: the vehicle's boot clock, s)."""
+
+    path: Path
+    autopilot: str  #: "px4" or "ardupilot" (from the HEARTBEAT)
+    #: (t_s, p, q, r FRD rad/s, thrust 0..1) of every setpoint the daemon sent.
+    setpoints: np.ndarray
+    #: (t_s, roll, pitch, yaw rad, p, q, r rad/s) of every ATTITUDE the vehicle sent.
+    attitude: np.ndarray
+    #: (t_s, x, y, z m NED, vx, vy, vz m/s) of every LOCAL_POSITION_NED.
+    position: np.ndarray
+    #: (t_s, custom_mode, base_mode, system_status) of every HEARTBEAT.
+    heartbeats: list[tuple[float, int, int, int]]
+    #: Receive times of the frames of every message id (decodable or not), s.
+    times: dict[int, list[float]]
+    #: (t_s, msg id, interval µs) of the daemon's SET_MESSAGE_INTERVAL requests; (t_s) of NAV_LAND.
+    interval_requests: list[tuple[float, int, float]]
+    land_commands: list[float]
+
+    def rate_hz(self, msg_id: int, t0: float, t1: float) -> float:
+        """Rate of *msg_id* over [t0, t1): (frames − 1) / (last − first), 0 with fewer than 2 frames."""
+        return stream_rate_hz(self.times.get(msg_id, []), t0, t1)
+
+
+def stream_rate_hz(times: Sequence[float], t0: float, t1: float) -> float:
+    """(n − 1) / (last − first) of the *times* in [t0, t1): the rate from the intervals, which a
+    window's edges do not bias (a 0.33 Hz stream counted in a 16 s window would be ±6 % off)."""
+    i, j = int(np.searchsorted(times, t0)), int(np.searchsorted(times, t1))
+    if j - i < 2 or times[j - 1] <= times[i]:
+        return 0.0
+    return (j - i - 1) / (times[j - 1] - times[i])
+
+
+def load_flight(path: str | Path) -> FlightRecord:
+    """Read a daemon recording (``offboard run`` / ``offboard hil run`` MCAP)."""
+    rec = McapRecording(path)
+    codec = MavCodec(255, 190)
+    sp: list[tuple[float, ...]] = []
+    att: list[tuple[float, ...]] = []
+    pos: list[tuple[float, ...]] = []
+    hbs: list[tuple[float, int, int, int]] = []
+    times: dict[int, list[float]] = {}
+    intervals: list[tuple[float, int, float]] = []
+    lands: list[float] = []
+    autopilot = "px4"
+    out_codec = MavCodec(254, 189)
+    for m in rec.messages(["/mavlink/in", "/mavlink/out", "/setpoint"]):
+        d = m.data
+        if m.topic == "/setpoint":
+            r = d["body_rates_frd_rad_s"]
+            sp.append((d["t_s"], r["p"], r["q"], r["r"], d["thrust_norm"]))
+            continue
+        data = base64.b64decode(d["data"])
+        if m.topic == "/mavlink/out":
+            for msg in out_codec.decode(data, True):
+                mid = msg.get_msgId()
+                if mid in (MSG_COMMAND_LONG, MSG_COMMAND_INT):
+                    if msg.command == MAV_CMD_SET_MESSAGE_INTERVAL:
+                        intervals.append((d["t_s"], int(msg.param1), float(msg.param2)))
+                    elif msg.command == MAV_CMD_NAV_LAND:
+                        lands.append(d["t_s"])
+            continue
+        t = d["t_rx_s"]
+        for frame in split_frames(data) or []:
+            if frame[0] == 0xFD and len(frame) >= 10:
+                mid = frame[7] | frame[8] << 8 | frame[9] << 16
+            elif frame[0] == 0xFE and len(frame) >= 6:
+                mid = frame[5]
+            else:
+                continue
+            times.setdefault(mid, []).append(t)
+        for msg in codec.decode(data, True):
+            mid = msg.get_msgId()
+            if mid == MSG_ATTITUDE:
+                att.append((msg.time_boot_ms * 1e-3, msg.roll, msg.pitch, msg.yaw, msg.rollspeed, msg.pitchspeed,
+                            msg.yawspeed))
+            elif mid == MSG_LOCAL_POSITION_NED:
+                pos.append((msg.time_boot_ms * 1e-3, msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz))
+            elif mid == MSG_HEARTBEAT and msg.get_srcComponent() == 1:
+                hbs.append((t, int(msg.custom_mode), int(msg.base_mode), int(msg.system_status)))
+                autopilot = "px4" if msg.autopilot == MAV_AUTOPILOT_PX4 else "ardupilot"
+    return FlightRecord(Path(path), autopilot, np.array(sp), np.array(att), np.array(pos), hbs, times, intervals, lands)
+
+
+# ------------------------------------------------------------------------------------------ rate loop
+@dataclass(frozen=True)
+class RateFit:
+    """First-order-plus-delay fit of a body-rate response: ω[k+1] = a ω[k] + b ω_sp[k − d]."""
+
+    tau_s: float  #: time constant −dt / ln a
+    gain: float  #: b / (1 − a)
+    delay_s: float
+    r2: float  #: fraction of the response's variance the fit explains
+
+
+def fit_rate_response(t_meas: np.ndarray, w: np.ndarray, t_sp: np.ndarray, w_sp: np.ndarray,
+                      t0: float, t1: float, dt: float = 0.01, max_delay_s: float = 0.15) -> RateFit:
+    """Least-squares ARX fit on a uniform *dt* grid over [t0, t1): the measured rate linearly
+    interpolated, the setpoint held (zero-order) from its send times; the delay that explains most."""
+    grid = np.arange(t0, t1, dt)
+    wg = np.interp(grid, t_meas, w)
+    idx = np.clip(np.searchsorted(t_sp, grid, side="right") - 1, 0, len(t_sp) - 1)
+    sg = w_sp[idx]
+    best: RateFit | None = None
+    for d in range(round(max_delay_s / dt) + 1):
+        y = wg[d + 1:]
+        x = np.column_stack([wg[d:-1], sg[:len(sg) - d - 1]])
+        coef, *_ = np.linalg.lstsq(x, y, rcond=None)
+        a, b = float(coef[0]), float(coef[1])
+        var = float(y.var())
+        r2 = 1.0 - float((y - x @ coef).var()) / var if var > 0 else 0.0
+        if best is None or r2 > best.r2:
+            tau = -dt / math.log(a) if 0.0 < a < 1.0 else math.inf
+            best = RateFit(tau, b / (1.0 - a) if a != 1.0 else math.inf, d * dt, r2)
+    assert best is not None
+    return best
+
+
+def hover_window(flight: FlightRecord, min_s: float = 8.0) -> tuple[float, float]:
+    """The longest stretch of the armed flight at a steady height (|v_z| < 0.3 m/s, thrust > 0.1),
+    its first and last 2 s dropped; ValueError if none lasts *min_s*."""
+    pos, sp = flight.position, flight.setpoints
+    if len(pos) < 10 or len(sp) < 10:
+        raise ValueError(f"{flight.path.name}: no position or setpoints recorded")
+    thrust = np.interp(pos[:, 0], sp[:, 0], sp[:, 4])
+    steady = (np.abs(pos[:, 6]) < 0.3) & (thrust > 0.1) & (pos[:, 0] >= sp[0, 0]) & (pos[:, 0] <= sp[-1, 0])
+    best = (0.0, 0.0)
+    start = None
+    for i, ok in enumerate(np.append(steady, False)):
+        if ok and start is None:
+            start = i
+        elif not ok and start is not None:
+            t0, t1 = pos[start, 0], pos[i - 1, 0]
+            if t1 - t0 > best[1] - best[0]:
+                best = (t0, t1)
+            start = None
+    t0, t1 = best[0] + 2.0, best[1] - 2.0
+    if t1 - t0 < min_s:
+        raise ValueError(f"{flight.path.name}: no steady hover of {min_s} s")
+    return t0, t1
+
+
+def replay_rates(flight: FlightRecord, plant: Any, t0: float, t1: float, dt_s: float = 0.001) -> np.ndarray:
+    """Fly the recorded setpoints in [t0, t1) open loop on the mock's physics for *plant*, from the
+    recorded attitude, rates and velocity at t0 (rotors at hover speed); returns (t, p, q, r) at
+    the recorded ATTITUDE times."""
+    att, pos, sp = flight.attitude, flight.position, flight.setpoints
+    phys = Multirotor(plant, dt_s=dt_s)
+    a0 = att[np.searchsorted(att[:, 0], t0)]
+    v0 = pos[np.searchsorted(pos[:, 0], t0)]
+    hover = phys.hover_state((0.0, 0.0, -50.0), float(a0[3]))
+    phys.reset(MultirotorState(pos_ned_m=(0.0, 0.0, -50.0), vel_ned_m_s=(float(v0[4]), float(v0[5]), float(v0[6])),
+                               q_ned_frd=quat_from_euler(float(a0[1]), float(a0[2]), float(a0[3])),
+                               omega_frd_rad_s=(float(a0[4]), float(a0[5]), float(a0[6])),
+                               rotor_rad_s=hover.rotor_rad_s))
+    times = att[(att[:, 0] >= t0) & (att[:, 0] < t1), 0]
+    out = np.empty((len(times), 4))
+    t = t0
+    j = max(0, int(np.searchsorted(sp[:, 0], t0, side="right")) - 1)
+    for k, tm in enumerate(times):
+        while t < tm:
+            while j + 1 < len(sp) and sp[j + 1, 0] <= t:
+                j += 1
+            s = sp[j]
+            phys.step(float(s[4]), (float(s[1]), float(s[2]), float(s[3])))
+            t += dt_s
+        out[k] = (tm, *phys.omega_frd_rad_s)
+    return out
+
+
+# ------------------------------------------------------------------------------------------ the table
+@dataclass(frozen=True)
+class Row:
+    recording: str
+    observable: str
+    real: float | str
+    mock: float | str
+    #: Tolerance as text ("±1.0 m", "±20 %", "==").
+    tolerance: str
+    passed: bool
+
+
+@dataclass
+class Table:
+    rows: list[Row] = field(default_factory=list)
+
+    def add(self, recording: str, observable: str, real: float | str, mock: float | str, tolerance: str,
+            passed: bool) -> None:
+        self.rows.append(Row(recording, observable, real, mock, tolerance, bool(passed)))
+
+    @property
+    def passed(self) -> bool:
+        return all(r.passed for r in self.rows)
+
+    def format(self) -> str:
+        def cell(v: float | str) -> str:
+            return f"{v:.4g}" if isinstance(v, float) else str(v)
+        head = ("recording", "observable", "real", "mock", "tolerance", "pass")
+        body = [(r.recording, r.observable, cell(r.real), cell(r.mock), r.tolerance, "yes" if r.passed else "NO")
+                for r in self.rows]
+        widths = [max(len(x[i]) for x in [head, *body]) for i in range(6)]
+        lines = ["  ".join(c.ljust(w) for c, w in zip(row, widths)).rstrip() for row in [head, *body]]
+        lines.insert(1, "  ".join("-" * w for w in widths))
+        return "\n".join(lines)
+
+
+def within_abs(real: float, mock: float, tol: float) -> bool:
+    return math.isfinite(mock) and abs(mock - real) <= tol
+
+
+def within_rel(real: float, mock: float, rel: float) -> bool:
+    return math.isfinite(mock) and abs(mock - real) <= rel * abs(real)
+
+
+
+# ------------------------------------------------------------------------------------------ the mock side
+#: What the spec and the issue report of the real PX4 SIH SITL driven from a client (not recordings):
+#: ../shared/spec/autopilot-mavlink.md, "Observed" — open-loop thrust/rate sequences from the ground.
+SPEC_PX4 = {"climb_2s_at_0.75_m": 5.9, "mavsdk_climb_m": 10.1, "mavsdk_turn_deg": 46.0}
+#: Messages a real SITL sends that the mock does not model (docs/mock-fidelity.md says why); the
+#: ``messages_missing`` row fails on any other.
+NOT_MODELLED = {
+    "px4": frozenset({"PING", "GPS_RAW_INT", "SERVO_OUTPUT_RAW", "MISSION_CURRENT", "VFR_HUD", "DISTANCE_SENSOR",
+                      "SCALED_PRESSURE", "ALTITUDE", "ESTIMATOR_STATUS", "VIBRATION", "OPEN_DRONE_ID_LOCATION",
+                      "OPEN_DRONE_ID_SYSTEM"}),
+    "ardupilot": frozenset(),
+}
+
+
+def open_loop(plant: Any, segments: Sequence[tuple[float, float, Vec3]]) -> tuple[float, float]:
+    """Fly (duration s, thrust, body rates FRD rad/s) segments from rest on the ground on the mock's
+    physics; returns (height gained m, heading turned rad, unwrapped)."""
+    phys = Multirotor(plant)
+    turned, prev = 0.0, euler_from_quat(phys.q_ned_frd)[2]
+    for duration_s, thrust, rates in segments:
+        for _ in range(round(duration_s / phys.dt_s)):
+            phys.step(thrust, rates)
+            yaw = euler_from_quat(phys.q_ned_frd)[2]
+            turned += math.remainder(yaw - prev, math.tau)
+            prev = yaw
+    return -phys.pos_ned_m[2], turned
+
+
+def mock_hover_thrust(cfg: MockConfig, settle_s: float = 4.0, average_s: float = 2.0) -> float:
+    """Mean thrust the mock autopilot's own position control (Hold) commands to hold its vehicle at
+    5 m, after *settle_s*, over *average_s* (its integrator finds the hover thrust whatever
+    MPC_THR_HOVER / MOT_THST_HOVER say)."""
+    phys = Multirotor(cfg.plant)
+    phys.reset(phys.hover_state((0.0, 0.0, -5.0)))
+    section = cfg.px4 if cfg.personality == "px4" else cfg.ardupilot
+    assert section is not None
+    hover = section.params.MPC_THR_HOVER if cfg.personality == "px4" else section.params.MOT_THST_HOVER  # type: ignore[union-attr]
+    g = Guidance(cfg.position_control, hover)
+    total, n = 0.0, 0
+    steps = round((settle_s + average_s) / phys.dt_s)
+    for k in range(steps):
+        thrust, rates = g.track(round(k * phys.dt_s * 1e6), phys, (0.0, 0.0, -5.0), (0.0, 0.0, 0.0), 0.0)
+        phys.step(thrust, rates)
+        if k * phys.dt_s >= settle_s:
+            total += thrust
+            n += 1
+    return total / n
+
+
+class _Tap:
+    """The recorder interface the vehicle writes to, keeping only the outbound frames' ids and times."""
+
+    def __init__(self) -> None:
+        self.frames: list[tuple[float, int]] = []
+
+    def outbound_frame(self, t_s: float, data: bytes) -> None:
+        for f in split_frames(data) or []:
+            if f[0] == 0xFD and len(f) >= 10:
+                self.frames.append((t_s, f[7] | f[8] << 8 | f[9] << 16))
+
+    def inbound_frame(self, *_: Any) -> None: ...
+
+    def event(self, *_: Any) -> None: ...
+
+    def state(self, *_: Any, **__: Any) -> None: ...
+
+    def series(self, *_: Any) -> None: ...
+
+
+async def mock_stream_rates(personality: str, requests: Sequence[tuple[int, float]], duration_s: float = 30.0
+                            ) -> dict[int, float]:
+    """Frames per second of every message id the mock's *personality* sends on a fresh link over
+    [duration_s / 3, duration_s) of simulated time, after the client made the SET_MESSAGE_INTERVAL
+    *requests* (message id, Hz) the daemon makes — as fast as the CPU allows, on loopback."""
+    from sitl_mock.testing import GCS_COMPID, GCS_SYSID, free_port  # the mock's own test helpers
+    from sitl_mock.vehicle import MockVehicle
+
+    port = free_port()
+    cfg = load_mock_config(personality, overrides=[({"link": {"udp_listen": f"127.0.0.1:{port}", "udp_send": None,
+                                                               "tcp": None}, "time": {"speedup": 1e9}}, "fidelity")])
+    tap = _Tap()
+    codec = MavCodec(GCS_SYSID, GCS_COMPID)
+    veh = MockVehicle(cfg, recorder=tap)  # type: ignore[arg-type]
+    await veh.start()
+    try:
+        ready = cfg.ardupilot.ekf_ready_s + 0.1 if cfg.ardupilot is not None and personality == "ardupilot" else 0.1
+        await veh.clock.sleep_until(ready)
+        for msg_id, hz in requests:
+            veh.inject(codec.encode(codec.mav.command_long_encode(
+                cfg.link.system_id, cfg.link.component_id, MAV_CMD_SET_MESSAGE_INTERVAL, 0, msg_id, 1e6 / hz,
+                0, 0, 0, 0, 0)))
+        t0 = ready + duration_s / 3
+        await veh.clock.sleep_until(ready + duration_s)
+    finally:
+        await veh.stop()
+    times: dict[int, list[float]] = {}
+    for t, mid in tap.frames:
+        times.setdefault(mid, []).append(t)
+    return {mid: stream_rate_hz(ts, t0, ready + duration_s) for mid, ts in times.items()}
+
+
+async def mock_land_disarm_heartbeat(personality: str = "px4") -> tuple[int, int, int]:
+    """(custom_mode, base_mode, system_status) of the mock's last HEARTBEAT after: setpoint stream,
+    OFFBOARD, arm, 2 s climb at 0.6, MAV_CMD_NAV_LAND, the landing disarm and 2 s more."""
+    from sitl_mock.testing import GCS_COMPID, GCS_SYSID, free_port
+    from sitl_mock.vehicle import MockVehicle
+
+    port = free_port()
+    cfg = load_mock_config(personality, overrides=[({"link": {"udp_listen": f"127.0.0.1:{port}", "udp_send": None,
+                                                               "tcp": None}, "time": {"speedup": 1e9}}, "fidelity")])
+    codec = MavCodec(GCS_SYSID, GCS_COMPID)
+    ids = (cfg.link.system_id, cfg.link.component_id)
+    last_hb: list[bytes] = []
+
+    class HeartbeatTap(_Tap):
+        def outbound_frame(self, t_s: float, data: bytes) -> None:
+            for f in split_frames(data) or []:
+                if f[0] == 0xFD and f[7] == f[8] == f[9] == 0:
+                    last_hb[:] = [f[10:10 + f[1]]]
+
+    def command(cmd: int, *params: float) -> None:
+        p = [*params, *[0.0] * (7 - len(params))]
+        veh.inject(codec.encode(codec.mav.command_long_encode(*ids, cmd, 0, *p)))
+
+    def setpoint(thrust: float) -> None:
+        veh.inject(codec.encode(codec.mav.set_attitude_target_encode(0, *ids, 128, [1.0, 0.0, 0.0, 0.0],
+                                                                     0.0, 0.0, 0.0, thrust)))
+
+    veh = MockVehicle(cfg, recorder=HeartbeatTap())  # type: ignore[arg-type]
+    await veh.start()
+    try:
+        for k in range(60):  # 3 s of setpoints at 20 Hz; OFFBOARD and arm after 1 s
+            setpoint(0.6 if k >= 20 else 0.0)
+            if k == 20:
+                command(MAV_CMD_DO_SET_MODE, 1, 6)
+                command(MAV_CMD_COMPONENT_ARM_DISARM, 1)
+            await veh.clock.sleep(0.05)
+        command(MAV_CMD_NAV_LAND, *[math.nan] * 7)
+        end = veh.sim_time_s + 60.0
+        while veh.armed and veh.sim_time_s < end:
+            await veh.clock.sleep(0.5)
+        await veh.clock.sleep(2.0)
+    finally:
+        await veh.stop()
+    if not last_hb:
+        raise RuntimeError("the mock sent no HEARTBEAT")
+    payload = last_hb[0] + bytes(9 - len(last_hb[0]))
+    custom = int.from_bytes(payload[0:4], "little")
+    return custom, payload[6], payload[7]
+
+
+# ------------------------------------------------------------------------------------------ tolerances
+#: Why each value: docs/mock-fidelity.md ("Tolerances").
+TOL_HOVER_THRUST = 0.01  #: normalized thrust
+TOL_CLIMB_M = 1.0  #: the issue's ±1 m on the 2 s climb
+TOL_MAVSDK_REL = 0.20  #: the issue's ±20 % on the MAVSDK climb and turn
+TOL_RATE_LAG_REL = 0.25  #: the body-rate lag τ + delay, every axis
+MIN_FIT_R2 = 0.9  #: a real fit explaining less than this is not compared (listed as not identifiable)
+#: Setpoints smaller than this (RMS over the window, rad/s) do not excite the axis above the vehicle's
+#: own disturbances and estimator noise: the fit then says nothing about the rate loop (not compared).
+MIN_EXCITATION_RAD_S = 0.04
+TOL_STREAM_REL = 0.10
+MIN_STREAM_HZ = 0.2
+RATE_WINDOW_S = 8.0
+AXES = ("roll", "pitch", "yaw")
+
+
+def _truth_rates(flight: FlightRecord) -> np.ndarray | None:
+    """(t, p, q, r) of SIH's ground truth from the PX4 ULog beside the recording, if there is one."""
+    ulg = flight.path.with_suffix(".ulg")
+    if not ulg.is_file():
+        return None
+    from pyulog import ULog
+
+    log = ULog(str(ulg), message_name_filter_list=["vehicle_angular_velocity_groundtruth"])
+    for d in log.data_list:
+        if d.name == "vehicle_angular_velocity_groundtruth":
+            x = d.data
+            return np.column_stack([x["timestamp"] * 1e-6, x["xyz[0]"], x["xyz[1]"], x["xyz[2]"]])
+    return None
+
+
+def _rate_rows(table: Table, flight: FlightRecord, plant: Any, notes: list[str]) -> None:
+    t0, t1 = hover_window(flight)
+    w0, w1 = t0, min(t1, t0 + RATE_WINDOW_S)
+    truth = _truth_rates(flight) if flight.autopilot == "px4" else None
+    meas = truth if truth is not None else flight.attitude[:, [0, 4, 5, 6]]
+    source = "SIH truth (ULog)" if truth is not None else "ATTITUDE"
+    notes.append(f"{flight.path.stem}: body rates from {source}")
+    mock = replay_rates(flight, plant, w0, w1)
+    sp = flight.setpoints
+    name = flight.path.stem
+    window = (sp[:, 0] >= w0) & (sp[:, 0] < w1)
+    for ax, axis in enumerate(AXES):
+        excitation = float(np.std(sp[window, 1 + ax]))
+        if excitation < MIN_EXCITATION_RAD_S:
+            notes.append(f"{name}: {axis} setpoints too small to excite the rate loop "
+                         f"({excitation:.3f} < {MIN_EXCITATION_RAD_S} rad/s RMS); not compared")
+            continue
+        real = fit_rate_response(meas[:, 0], meas[:, 1 + ax], sp[:, 0], sp[:, 1 + ax], w0 + 0.5, w1)
+        fit = fit_rate_response(mock[:, 0], mock[:, 1 + ax], sp[:, 0], sp[:, 1 + ax], w0 + 0.5, w1)
+        if real.r2 < MIN_FIT_R2:
+            notes.append(f"{name}: {axis} rate response not identifiable from {source} "
+                         f"(first-order fit r2 {real.r2:.2f} < {MIN_FIT_R2}); not compared")
+            continue
+        real_lag, mock_lag = real.tau_s + real.delay_s, fit.tau_s + fit.delay_s
+        table.add(name, f"rate_lag_{axis}_ms", real_lag * 1e3, mock_lag * 1e3,
+                  f"±{TOL_RATE_LAG_REL:.0%}", within_rel(real_lag, mock_lag, TOL_RATE_LAG_REL))
+
+
+def evaluate(recordings: str | Path, notes: list[str] | None = None) -> Table:
+    """The fidelity table for every recording in *recordings* (``px4-sih-*.mcap``, ``ardupilot-*.mcap``);
+    *notes* collects what could not be compared and why. Runs the mock in lockstep-free simulated
+    time as fast as the CPU allows (a few seconds in all); call it outside an event loop."""
+    import asyncio
+
+    from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+    root = Path(recordings)
+    notes = notes if notes is not None else []
+    table = Table()
+    flights: dict[str, list[FlightRecord]] = {"px4": [], "ardupilot": []}
+    for path in sorted(root.glob("*.mcap")):
+        if path.name.startswith(("px4-", "ardupilot-")):
+            flight = load_flight(path)
+            flights[flight.autopilot].append(flight)
+    if not any(flights.values()):
+        raise FileNotFoundError(f"no px4-*.mcap / ardupilot-*.mcap recordings in {root}")
+    for personality, group in flights.items():
+        if not group:
+            continue
+        cfg = load_mock_config(personality)
+        plant = cfg.plant
+        hover = mock_hover_thrust(cfg)
+        for flight in group:
+            name = flight.path.stem
+            t0, t1 = hover_window(flight)
+            if "hover" in name:  # figure-eights tilt: their mean thrust is not the hover thrust
+                sp = flight.setpoints
+                real = float(sp[(sp[:, 0] >= t0) & (sp[:, 0] < t1), 4].mean())
+                table.add(name, "hover_thrust", real, hover, f"±{TOL_HOVER_THRUST}",
+                          within_abs(real, hover, TOL_HOVER_THRUST))
+            _rate_rows(table, flight, plant, notes)
+        # Telemetry: what the vehicle streams while flying (median over the recordings), vs the mock
+        # on a fresh link after the daemon's SET_MESSAGE_INTERVAL requests.
+        rate_hz = float(_config_value(group[0], "daemon.telemetry_rate_hz") or _config_value(group[0], "daemon.rate_hz")
+                        or 100.0)
+        requests = [(mavlink.MAVLINK_MSG_ID_ATTITUDE, rate_hz), (mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, rate_hz),
+                    (mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, 5.0)]
+        mock_rates = asyncio.run(mock_stream_rates(personality, requests))
+        windows = [hover_window(f) for f in group]
+        ids = sorted({i for f in group for i in f.times})
+        missing = []
+        for msg_id in ids:
+            real = float(np.median([f.rate_hz(msg_id, *w) for f, w in zip(group, windows)]))
+            if real < MIN_STREAM_HZ:
+                continue
+            label = _msg_name(msg_id)
+            mock = mock_rates.get(msg_id, 0.0)
+            if mock == 0.0:
+                if label not in NOT_MODELLED[personality]:
+                    missing.append(label)
+                continue
+            table.add(f"{personality}-median-of-{len(group)}", f"telemetry_{label}_hz", real, mock,
+                      f"±{TOL_STREAM_REL:.0%}", within_rel(real, mock, TOL_STREAM_REL))
+        table.add(f"{personality}-median-of-{len(group)}", "messages_missing_beyond_documented",
+                  ", ".join(missing) or "none", "—", "none", not missing)
+        streamed = {i for i in ids if np.median([f.rate_hz(i, *w) for f, w in zip(group, windows)]) >= MIN_STREAM_HZ}
+        extra = sorted(_msg_name(i) for i, hz in mock_rates.items() if hz >= MIN_STREAM_HZ and i not in streamed)
+        table.add(f"{personality}-median-of-{len(group)}", "messages_extra", "none", ", ".join(extra) or "none",
+                  "none", not extra)
+        if personality == "px4":
+            real_hb = [f.heartbeats[-1][1:] for f in group if f.heartbeats]
+            mock_hb = asyncio.run(mock_land_disarm_heartbeat("px4"))
+            for f, hb in zip(group, real_hb):
+                table.add(f.path.stem, "heartbeat_after_land_disarm", str(hb), str(mock_hb),
+                          "==", tuple(hb) == mock_hb)
+            climb, _ = open_loop(plant, [(2.0, 0.75, (0.0, 0.0, 0.0))])
+            table.add("spec-real-px4-sih", "climb_2s_at_0.75_m", SPEC_PX4["climb_2s_at_0.75_m"], climb,
+                      f"±{TOL_CLIMB_M} m", within_abs(SPEC_PX4["climb_2s_at_0.75_m"], climb, TOL_CLIMB_M))
+            climb, turned = open_loop(plant, [(2.5, 0.75, (0.0, 0.0, 0.0)), (2.0, 0.5, (0.0, 0.0, math.radians(30.0)))])
+            table.add("spec-real-px4-sih", "mavsdk_climb_m", SPEC_PX4["mavsdk_climb_m"], climb,
+                      f"±{TOL_MAVSDK_REL:.0%}", within_rel(SPEC_PX4["mavsdk_climb_m"], climb, TOL_MAVSDK_REL))
+            table.add("spec-real-px4-sih", "mavsdk_turn_deg", SPEC_PX4["mavsdk_turn_deg"], math.degrees(turned),
+                      f"±{TOL_MAVSDK_REL:.0%}",
+                      within_rel(SPEC_PX4["mavsdk_turn_deg"], math.degrees(turned), TOL_MAVSDK_REL))
+    return table
+
+
+def _config_value(flight: FlightRecord, dotted: str) -> Any:
+    cfg = McapRecording(flight.path).config() or {}
+    node: Any = cfg
+    for part in dotted.split("."):
+        if not isinstance(node, dict):
+            return None
+        node = node.get(part)
+    return node
+
+
+def _msg_name(msg_id: int) -> str:
+    from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+    from sitl_mock import extra_messages
+
+    cls = mavlink.mavlink_map.get(msg_id) or extra_messages.BY_ID.get(msg_id)
+    return cls.msgname if cls is not None else f"id{msg_id}"  # type: ignore[attr-defined]
