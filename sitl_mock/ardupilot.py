@@ -284,9 +284,9 @@ class ArduPilot(Autopilot):
         if self.guided_sub != "angle" or self._task != "angle":
             self.guided_sub = "angle"
             self.enter_task("angle", self.veh.t_us)
-            self._z_target = self.phys.pos_ned_m[2]
+            self._z_target = self.nav.pos_ned_m[2]
         if self._angle_use_thrust and not use_thrust:
-            self._z_target = self.phys.pos_ned_m[2]
+            self._z_target = self.nav.pos_ned_m[2]
         self._angle_q, self._angle_rates, self._angle_value = q, rates, value
         self._angle_use_thrust = use_thrust
         self._angle_t_us = self.veh.t_us
@@ -421,13 +421,13 @@ class ArduPilot(Autopilot):
         if self._angle_q is None:
             rates = self._angle_rates
         else:
-            rates = self.guidance.attitude_rates(phys.q_ned_frd, self._angle_q, self._angle_rates)
+            rates = self.guidance.attitude_rates(self.nav.q_ned_frd, self._angle_q, self._angle_rates)
         if self._angle_use_thrust:
             return max(0.0, value), rates
         climb_down = -value
         self._z_target += climb_down * self.veh.dt_us * 1e-6
         self._z_target = min(self._z_target, 0.0)
-        return self.guidance.climb_thrust(t_us, phys, self._z_target, climb_down), rates
+        return self.guidance.climb_thrust(t_us, self.nav, self._z_target, climb_down), rates
 
     def _fly_takeoff(self, t_us: int) -> Command:
         spool_us = round(self.acfg.takeoff_spool_s * 1e6)
@@ -452,10 +452,10 @@ class ArduPilot(Autopilot):
                 if t_us - self._angle_t_us > timeout_us:
                     # Level at the current yaw, zero rates, hold altitude, climb-rate mode again.
                     self._angle_timed_out = True
-                    self._angle_q = level_quat(yaw_ned_of(self.phys.q_ned_frd))
+                    self._angle_q = level_quat(yaw_ned_of(self.nav.q_ned_frd))
                     self._angle_rates, self._angle_value = ZERO3, 0.0
                     self._angle_use_thrust = False
-                    self._z_target = self.phys.pos_ned_m[2]
+                    self._z_target = self.nav.pos_ned_m[2]
                     self.guidance.reset()
                     self.veh.record("guided", "attitude target timeout: level and hold")
             elif self.guided_sub == "takeoff" and self._task == "takeoff" and self.takeoff_reached(self._takeoff_alt_m):

@@ -124,6 +124,11 @@ class Autopilot:
         self.veh = veh
         self.cfg = veh.config
         self.phys = veh.physics
+        #: The estimate (:mod:`sitl_mock.estimator`; the physics itself when ideal): what telemetry
+        #: reports and what the autopilot's own Hold / Land / Takeoff control flies on, as on a real
+        #: autopilot. Touchdown (``phys.landed``) stays the physics' land detector.
+        self.estimator = veh.estimator
+        self.nav = veh.estimator.output
         self.counters = veh.stats
         self.guidance = Guidance(self.cfg.guidance, self.cfg.position_control, hover_throttle)
         self.armed = False
@@ -179,19 +184,19 @@ class Autopilot:
         if msg_id in tm.FAST_STREAMS:
             if not self.may_send(msg_id):
                 return None
-            phys = self.phys
+            nav, est = self.nav, self.estimator
             if msg_id == mavlink.MAVLINK_MSG_ID_ATTITUDE:
-                args = tm.attitude_args(t_us, phys)
+                args = tm.attitude_args(est.attitude_stamp_us(t_us), nav)
             elif msg_id == mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED:
-                args = tm.local_position_ned_args(t_us, phys)
+                args = tm.local_position_ned_args(est.position_stamp_us(t_us), nav)
             elif msg_id == mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION:
-                args = tm.attitude_quaternion_args(t_us, phys)
+                args = tm.attitude_quaternion_args(est.attitude_stamp_us(t_us), nav)
             elif msg_id == mavlink.MAVLINK_MSG_ID_ODOMETRY:
-                args = tm.odometry_args(t_us, phys)
+                args = tm.odometry_args(est.position_stamp_us(t_us), nav)
             elif msg_id == mavlink.MAVLINK_MSG_ID_HIGHRES_IMU:
-                args = tm.highres_imu_args(t_us, phys, self.cfg.home)
+                args = tm.highres_imu_args(t_us, self.phys, self.cfg.home)  # the sensors, not the estimate
             else:
-                args = tm.global_position_int_args(t_us, phys, self.cfg.home)
+                args = tm.global_position_int_args(est.position_stamp_us(t_us), nav, self.cfg.home)
             return link.packers[msg_id](*args)
         msg = self.build(link, msg_id, t_us)
         return None if msg is None else link.conn.codec.encode(msg)
@@ -199,23 +204,23 @@ class Autopilot:
     def build(self, link: Link, msg_id: int, t_us: int) -> Msg | None:
         """The message *msg_id* at simulated time *t_us*, or None if this personality cannot send it."""
         mav = link.mav
-        phys, cfg = self.phys, self.cfg
+        nav, est, cfg = self.nav, self.estimator, self.cfg
         if not self.may_send(msg_id):
             return None
         if msg_id == mavlink.MAVLINK_MSG_ID_HEARTBEAT:
             return self.heartbeat(mav)
         if msg_id == mavlink.MAVLINK_MSG_ID_ATTITUDE:
-            return tm.attitude(mav, t_us, phys)
+            return tm.attitude(mav, est.attitude_stamp_us(t_us), nav)
         if msg_id == mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION:
-            return tm.attitude_quaternion(mav, t_us, phys)
+            return tm.attitude_quaternion(mav, est.attitude_stamp_us(t_us), nav)
         if msg_id == mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED:
-            return tm.local_position_ned(mav, t_us, phys)
+            return tm.local_position_ned(mav, est.position_stamp_us(t_us), nav)
         if msg_id == mavlink.MAVLINK_MSG_ID_ODOMETRY:
-            return tm.odometry(mav, t_us, phys)
+            return tm.odometry(mav, est.position_stamp_us(t_us), nav)
         if msg_id == mavlink.MAVLINK_MSG_ID_HIGHRES_IMU:
-            return tm.highres_imu(mav, t_us, phys, cfg.home)
+            return tm.highres_imu(mav, t_us, self.phys, cfg.home)
         if msg_id == mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT:
-            return tm.global_position_int(mav, t_us, phys, cfg.home)
+            return tm.global_position_int(mav, est.position_stamp_us(t_us), nav, cfg.home)
         if msg_id == mavlink.MAVLINK_MSG_ID_SYS_STATUS:
             return tm.sys_status(mav, cfg.battery, self.sensor_health())
         if msg_id == mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE:
@@ -315,12 +320,12 @@ class Autopilot:
         """Fly an offboard setpoint: rates + thrust straight to the rate loop, an attitude through
         the attitude P loop, a position/velocity through the internal position controller."""
         if isinstance(sp, PositionSetpoint):
-            return self.guidance.track(t_us, self.phys, sp.pos_ned_m, sp.vel_ned_m_s, sp.yaw_ned_rad,
+            return self.guidance.track(t_us, self.nav, sp.pos_ned_m, sp.vel_ned_m_s, sp.yaw_ned_rad,
                                        sp.yaw_rate_ned_rad_s)
         thrust = thrust_default if sp.thrust is None else sp.thrust
         if sp.q_ned_frd is None:
             return thrust, sp.rates_frd_rad_s
-        return thrust, self.guidance.attitude_rates(self.phys.q_ned_frd, sp.q_ned_frd, sp.rates_frd_rad_s)
+        return thrust, self.guidance.attitude_rates(self.nav.q_ned_frd, sp.q_ned_frd, sp.rates_frd_rad_s)
 
     # ------------------------------------------------------------------ internal flight tasks
     def enter_task(self, task: str, t_us: int) -> None:
@@ -329,35 +334,35 @@ class Autopilot:
         self._task = task
         self._task_t0_us = t_us
         self.guidance.reset()
-        self._hold_ned = self.phys.pos_ned_m
-        self._hold_yaw = yaw_ned_of(self.phys.q_ned_frd)
+        self._hold_ned = self.nav.pos_ned_m
+        self._hold_yaw = yaw_ned_of(self.nav.q_ned_frd)
         self._climb_z = self._hold_ned[2]
 
     def fly_task(self, t_us: int, descend_m_s: float = 0.0, takeoff_alt_m: float = 0.0,
                  takeoff_speed_m_s: float = 1.0, return_alt_m: float = 0.0) -> Command:
         """The command of the current internal task (see :meth:`enter_task`)."""
-        task, phys = self._task, self.phys
+        task, phys, nav = self._task, self.phys, self.nav
         if task == "idle":
             return IDLE
         if task in ("hold", "descend", "sink", "return") and phys.landed:
             return IDLE  # on the ground: motors at idle, the land detector keeps it landed
         if task == "hold":
-            return self.guidance.track(t_us, phys, self._hold_ned, ZERO3, self._hold_yaw)
+            return self.guidance.track(t_us, nav, self._hold_ned, ZERO3, self._hold_yaw)
         if task == "descend":
             x, y, _ = self._hold_ned
-            return self.guidance.track(t_us, phys, (x, y, None), (0.0, 0.0, descend_m_s), self._hold_yaw)
+            return self.guidance.track(t_us, nav, (x, y, None), (0.0, 0.0, descend_m_s), self._hold_yaw)
         if task == "sink":
             # Level attitude, no position hold (PX4 ALTCTL / ArduCopter ALT_HOLD with centred sticks).
             zref = self._hold_ned[2] + descend_m_s * (t_us - self._task_t0_us) * 1e-6
-            thrust = self.guidance.climb_thrust(t_us, phys, zref, descend_m_s)
-            return thrust, self.guidance.attitude_rates(phys.q_ned_frd, level_quat(self._hold_yaw))
+            thrust = self.guidance.climb_thrust(t_us, nav, zref, descend_m_s)
+            return thrust, self.guidance.attitude_rates(nav.q_ned_frd, level_quat(self._hold_yaw))
         if task == "takeoff":
             x, y, z0 = self._hold_ned
             target = -takeoff_alt_m  # NED z of the takeoff altitude above home
             elapsed = (t_us - self._task_t0_us) * 1e-6
             zref = max(target, z0 - takeoff_speed_m_s * elapsed)
             vref = -takeoff_speed_m_s if zref > target else 0.0
-            return self.guidance.track(t_us, phys, (x, y, zref), (0.0, 0.0, vref), self._hold_yaw)
+            return self.guidance.track(t_us, nav, (x, y, zref), (0.0, 0.0, vref), self._hold_yaw)
         if task == "return":
             return self._fly_return(t_us, descend_m_s, return_alt_m)
         return IDLE
@@ -365,20 +370,20 @@ class Autopilot:
     def _fly_return(self, t_us: int, land_speed_m_s: float, return_alt_m: float) -> Command:
         """RTL: climb to the return altitude, fly home at it, then descend (PX4 AUTO.RTL /
         ArduCopter RTL, without the loiter phases)."""
-        phys = self.phys
-        x, y, z = phys.pos_ned_m
+        nav = self.nav
+        x, y, z = nav.pos_ned_m
         alt_z = min(-return_alt_m, self._hold_ned[2])
         radius = self.cfg.guidance.arrive_radius_m
         if math.hypot(x, y) > 4 * radius:
             if z > alt_z + 4 * radius:  # climb first, in place
-                return self.guidance.track(t_us, phys, (self._hold_ned[0], self._hold_ned[1], alt_z), ZERO3,
+                return self.guidance.track(t_us, nav, (self._hold_ned[0], self._hold_ned[1], alt_z), ZERO3,
                                            self._hold_yaw)
             self._hold_ned = (0.0, 0.0, alt_z)
-            return self.guidance.track(t_us, phys, (0.0, 0.0, alt_z), ZERO3, self._hold_yaw)
-        return self.guidance.track(t_us, phys, (0.0, 0.0, None), (0.0, 0.0, land_speed_m_s), self._hold_yaw)
+            return self.guidance.track(t_us, nav, (0.0, 0.0, alt_z), ZERO3, self._hold_yaw)
+        return self.guidance.track(t_us, nav, (0.0, 0.0, None), (0.0, 0.0, land_speed_m_s), self._hold_yaw)
 
     def takeoff_reached(self, takeoff_alt_m: float) -> bool:
-        return self.phys.pos_ned_m[2] <= -takeoff_alt_m + self.cfg.guidance.arrive_radius_m
+        return self.nav.pos_ned_m[2] <= -takeoff_alt_m + self.cfg.guidance.arrive_radius_m
 
     # ------------------------------------------------------------------ parameters
     def add_param(self, name: str, mav_type: int, value: float | int,

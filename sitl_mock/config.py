@@ -30,6 +30,7 @@ from offboard.mavlink.signing import SigningConfig
 from offboard.scenario import controller_layers
 from offboard.vehicle import VehicleParams, vehicle_file
 from sitl_mock.disturbances import DisturbanceSpec
+from sitl_mock.estimator import EstimatorConfig
 
 Vec3 = tuple[float, float, float]
 Personality = Literal["px4", "ardupilot"]
@@ -308,6 +309,8 @@ class MockConfig:
     time: TimeConfig
     faults: FaultsConfig
     guidance: GuidanceConfig
+    #: What the autopilot reports and flies on (:mod:`sitl_mock.estimator`): truth or an EKF-like estimate.
+    estimator: EstimatorConfig
     record: RecordConfig
     plant: VehicleParams
     position_control: ControllerConfig

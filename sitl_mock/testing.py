@@ -37,11 +37,13 @@ def free_port(kind: int = socket.SOCK_DGRAM) -> int:
 
 
 def mock_config(personality: str = "px4", sets: Sequence[str] = (), speedup: float = 1e9,
-                udp: bool = True, tcp: bool = False) -> tuple[MockConfig, int, int]:
+                udp: bool = True, tcp: bool = False, estimator: str = "ideal") -> tuple[MockConfig, int, int]:
     """(config, vehicle port, client port) with UDP (and/or TCP) on fresh ports.
 
     UDP: the vehicle listens on the first port and sends to the second (PX4 style). TCP: the
-    vehicle serves on the first port (the second is unused).
+    vehicle serves on the first port (the second is unused). *estimator* is the estimator model
+    (``estimator.model``): ``ideal`` here, unlike the shipped default ``ekf``, because protocol and
+    dynamics tests compare telemetry with truth exactly; a ``sets`` entry still overrides it.
     """
     p_vehicle = free_port(socket.SOCK_STREAM if tcp and not udp else socket.SOCK_DGRAM)
     p_client = free_port()
@@ -51,7 +53,7 @@ def mock_config(personality: str = "px4", sets: Sequence[str] = (), speedup: flo
         link["udp_send"] = f"127.0.0.1:{p_client}"
     if tcp:
         link["tcp"] = f"127.0.0.1:{p_vehicle if not udp else free_port(socket.SOCK_STREAM)}"
-    cfg = load_mock_config(personality, sets=sets,
+    cfg = load_mock_config(personality, sets=[f"estimator.model={estimator}", *sets],
                            overrides=[({"link": link, "time": {"speedup": speedup}}, "mock_config()")])
     return cfg, p_vehicle, p_client
 

@@ -77,6 +77,7 @@ from sitl_mock.ardupilot import ArduPilot
 from sitl_mock.autopilot import Autopilot, Counters
 from sitl_mock.config import DirectionFaults, MockConfig, split_host_port
 from sitl_mock.disturbances import DisturbanceSet
+from sitl_mock.estimator import Estimator
 from sitl_mock.faults import FaultInjector, FaultStats, flip_bit
 from sitl_mock.multirotor import Multirotor, MultirotorState, NonFiniteCommandError
 from sitl_mock.px4 import Px4
@@ -355,6 +356,9 @@ class MockVehicle:
         pos = init.position_ned_m
         self.physics.reset(self.physics.hover_state(pos, yaw) if pos[2] < 0 else
                            MultirotorState(pos_ned_m=pos, q_ned_frd=(math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))))
+        #: What the autopilot believes (:mod:`sitl_mock.estimator`): telemetry and its own control read it.
+        self.estimator = Estimator(config.estimator, self.physics, self.dt_us)
+        self.estimator.reset(0)
         self._wind: Vec3 | None = config.wind_ned_m_s if any(config.wind_ned_m_s) else None
         self._rec = (MockRecording(recorder, self.physics, config.wind_ned_m_s, config.record.truth_rate_hz)
                      if recorder is not None else None)
@@ -540,6 +544,7 @@ class MockVehicle:
             phys.step(0.0, (0.0, 0.0, 0.0), self._wind)
         self._t_us += self.dt_us
         t = self._t_us
+        self.estimator.update(t)
         if t >= self._payload_next_us:
             self._apply_payload(t)
         pers.update(t)

@@ -35,3 +35,26 @@ ardupilot:
   takeoff_spool_s: 3.0           # observed: the climb starts ~3 s after the NAV_TAKEOFF ACK
   default_takeoff_alt_m: 2.5
   flight_sw_version: [4, 7, 0]
+estimator:                       # EKF3 in SITL, fitted to ../shared/sitl/ardupilot-hil-session.BIN (XKF1 core 0 and ATT
+  # vs SITL truth SIM2 / SIM, hover windows 50-62 s and 80-92 s) and to the recorded LOCAL_POSITION_NED.
+  # Order: north, east, down / roll, pitch, yaw.
+  position_rate_hz: 400.0        # ArduCopter's main loop (SCHED_LOOP_RATE 400): the EKF output every loop
+  attitude_rate_hz: 400.0
+  delay_s: 0.0                   # velocity lag ~0; position lags truth 16-26 ms in the figure-eight (not modelled)
+  position_ned_m:                # hover std 4-6 / 3-4 / 7-18 mm, 1/e ~2 s (20-30 mm in the figure-eight)
+    mean: [0.0, 0.0, 0.0]        # SIM2's origin differs from the EKF's by (-1, 2, 9) cm: not an estimate error
+    sigma: [0.006, 0.005, 0.012]
+    tau_s: [2.0, 2.0, 2.0]
+    smooth_s: [0.02, 0.02, 0.02]
+  velocity_ned_m_s:              # hover std 4-6 / 3-4 / 1-2 mm/s, 1/e ~2 s
+    mean: [-0.016, 0.015, 0.0]   # LOCAL_POSITION_NED reports (-0.016, +0.015) m/s while the position stays put (both
+                                 #   recorded hovers, and vs SIM2 in all four flights): a bias, not motion
+    sigma: [0.005, 0.004, 0.002]
+    tau_s: [2.0, 2.0, 2.0]
+    smooth_s: [0.02, 0.02, 0.02]
+  attitude_rad:                  # ATT vs SIM: roll/pitch +0.17 +/- 0.02 deg, yaw +0.1..0.6 +/- 0.2..0.4 deg
+    mean: [0.0030, 0.0029, 0.0]
+    sigma: [0.0004, 0.0004, 0.0060]
+    tau_s: [2.0, 2.0, 3.0]
+    smooth_s: [0.02, 0.02, 0.02]
+  gyro_noise_rad_s: 0.002        # assumption: SITL's gyro noise is small; not measurable from the 10 Hz RATE log

@@ -51,6 +51,11 @@ guidance:                        # internal controller of Hold / Land / Takeoff 
   attitude_p: 6.5                # MC_ROLL_P / MC_PITCH_P, for attitude (not rate) setpoints
   max_rate_rad_s: 3.84           # MC_ROLLRATE_MAX 220 deg/s
   arrive_radius_m: 0.15          # a takeoff / return leg is done within this distance
+estimator:                       # what telemetry reports and the autopilot flies on (sitl_mock/estimator.py)
+  model: ekf                     # ekf: truth through the error model below | ideal: exact truth
+  seed: 1                        # seed of the error processes (lockstep runs stay identical)
+  # position_rate_hz, attitude_rate_hz, delay_s, position_ned_m, velocity_ned_m_s, attitude_rad and
+  # gyro_noise_rad_s: each personality file gives the error model fitted to its real SITL.
 record:                          # sitl-mock --record FILE.mcap (sitl_mock/recording.py); simulated clock
   truth_rate_hz: 50.0            # ground truth (/truth/state, /vehicle/pose, /tf, /truth/disturbance); 0: none
 position_control:                # overrides of config/controllers/defaults.yaml + pid.yaml for the internal controller

@@ -34,3 +34,27 @@ px4:
     RTL_RETURN_ALT: 30.0         # m (PX4 default 60; lower keeps RTL tests short)
   posctl_no_rc_descent_m_s: 0.5  # observed on PX4 SITL: POSCTL failsafe without RC sinks ~0.5 m/s
   flight_sw_version: [1, 16, 0]
+estimator:                       # EKF2 on SIH, fitted to ../shared/sitl/px4-sih-hover-2p5-30-{robust,pid}.ulg:
+  # vehicle_local_position / vehicle_attitude minus their *_groundtruth, two 40 s hover windows
+  # (30-70 s and 155-195 s). Per axis: window std, 1/e correlation time, and the std of the estimate's
+  # sample-to-sample increments (8 ms); sigma, tau_s and smooth_s reproduce all three when the model
+  # is measured the same way (docs/mock-fidelity.md). Order: north, east, down / roll, pitch, yaw.
+  position_rate_hz: 125.0        # vehicle_local_position is published at 125 Hz (ULog)
+  attitude_rate_hz: 250.0        # vehicle_attitude at 250 Hz (ULog)
+  delay_s: 0.0                   # best-fit lag estimate vs truth |lag| < 20 ms (EKF2's output predictor)
+  position_ned_m:                # measured std 0.07-0.08 / 0.23-0.30 / 0.23-0.29 m; 1/e 2.1-2.4 / 4.4-4.7 / 3.3-4.6 s
+    mean: [0.12, -0.11, 0.0]     # north +0.13/+0.12, east -0.12/-0.06 in both hovers and the figure-eight; down varies
+    sigma: [0.08, 0.35, 0.34]
+    tau_s: [3.0, 10.0, 10.0]
+    smooth_s: [0.02, 0.02, 0.02]
+  velocity_ned_m_s:              # measured std 0.09-0.10 / 0.31-0.39 / 0.13-0.15 m/s; increments 0.003 / 0.009 / 0.007 m/s
+    mean: [0.02, 0.0, 0.0]
+    sigma: [0.10, 0.40, 0.15]
+    tau_s: [2.5, 6.0, 3.5]
+    smooth_s: [0.03, 0.02, 0.01]
+  attitude_rad:                  # measured std 0.9-1.3 / 0.3-0.6 / 1.9-2.5 deg; 1/e 2.5-3.1 / 1.6-2.9 / 3.3-4.1 s
+    mean: [0.0, 0.0, 0.0]        # window means vary between flights (pitch 0 to -2.1 deg): not a fixed bias
+    sigma: [0.0230, 0.0089, 0.0459]
+    tau_s: [4.0, 3.0, 6.0]
+    smooth_s: [0.02, 0.02, 0.3]
+  gyro_noise_rad_s: 0.01         # upper bound: vehicle_angular_velocity z vs truth, 0.017 rad/s residual at best lag

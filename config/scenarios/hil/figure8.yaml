@@ -3,6 +3,8 @@
 name: figure8
 description: Two laps of a 6 m x 3 m figure-eight at 2 m/s peak with analytic feed-forward, then land.
 mission: figure8
+mock:
+  estimator: {model: ideal}        # the law judged on exact truth (the calibrated estimate: sitl_mock/estimator.py)
 criteria:
   mission_complete: {equals: true, why: "both laps flown and the final hover held"}
   tracking_max_speed_m_s: {min: 1.8, why: "the vehicle really flew the 2 m/s trajectory (10 % margin)"}

@@ -5,6 +5,8 @@
 name: hover-throttle-high
 description: Paper hover point, calm air, controller model hover_throttle 0.625 (truth 0.5), linear hover map.
 mission: paper-hover
+mock:
+  estimator: {model: ideal}        # the law judged on exact truth (the calibrated estimate: sitl_mock/estimator.py)
 offboard:
   controller:
     thrust_model: hover

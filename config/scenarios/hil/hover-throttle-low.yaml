@@ -3,6 +3,8 @@
 name: hover-throttle-low
 description: Paper hover point, calm air, controller model hover_throttle 0.375 (truth 0.5), curve map.
 mission: paper-hover
+mock:
+  estimator: {model: ideal}        # the law judged on exact truth (the calibrated estimate: sitl_mock/estimator.py)
 offboard:
   controller:
     model: {hover_throttle: 0.375}

@@ -3,6 +3,7 @@ name: loss-latency
 description: Paper hover point under cos(0.5 t), 20 % loss + 30 ms latency in both directions.
 mission: paper-hover
 mock:
+  estimator: {model: ideal}        # the law judged on exact truth (the calibrated estimate: sitl_mock/estimator.py)
   disturbance:
     - {kind: cosine, channels: [x, y, z], amplitude: 1.0, omega_rad_s: 0.5}
   faults:

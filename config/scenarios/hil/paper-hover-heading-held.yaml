@@ -10,6 +10,7 @@ mission:
     - {kind: hover, position_enu_m: [5.0, 5.0, 10.0], yaw_ned_rad: 0.0, acceptance_m: 0.05, hold_s: 25.0, timeout_s: 40.0}
   land_at_end: true
 mock:
+  estimator: {model: ideal}        # the law judged on exact truth (the calibrated estimate: sitl_mock/estimator.py)
   disturbance:
     - {kind: cosine, channels: [x, y, z], amplitude: 1.0, omega_rad_s: 0.5}
 criteria:

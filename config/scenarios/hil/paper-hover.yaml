@@ -5,6 +5,7 @@ description: >
   (a force in the mock's rigid-body physics), then land.
 mission: paper-hover
 mock:
+  estimator: {model: ideal}        # the law judged on exact truth (the calibrated estimate: sitl_mock/estimator.py)
   disturbance:
     - {kind: cosine, channels: [x, y, z], amplitude: 1.0, omega_rad_s: 0.5}
 criteria:

@@ -16,6 +16,7 @@ description: >
   controller still modelling 2.0 kg.
 mission: paper-hover
 mock:
+  estimator: {model: ideal}        # the law judged on exact truth (the calibrated estimate: sitl_mock/estimator.py)
   disturbance:
     - {kind: cosine, channels: [x, y, z], amplitude: 1.0, omega_rad_s: 0.5}
   payload:

@@ -10,6 +10,8 @@ mission:
     - {kind: hover, position_ned_m: [0.0, 4.0, -5.0], yaw_ned_rad: 0.0, acceptance_m: 0.1, hold_s: 3.0}
     - {kind: hover, position_ned_m: [0.0, 0.0, -5.0], yaw_ned_rad: 0.0, acceptance_m: 0.1, hold_s: 3.0}
   land_at_end: true
+mock:
+  estimator: {model: ideal}        # the law judged on exact truth (the calibrated estimate: sitl_mock/estimator.py)
 criteria:
   mission_complete: {equals: true, why: "every corner reached within its 10 cm acceptance and held"}
   segments_completed: {min: 5, why: "all five waypoints"}

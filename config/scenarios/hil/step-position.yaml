@@ -7,6 +7,8 @@ mission:
     - {kind: hover, position_enu_m: [0.0, 0.0, 5.0], yaw_enu_rad: 1.5708, acceptance_m: 0.05, hold_s: 10.0}
     - {kind: hover, position_enu_m: [3.0, 4.0, 5.0], yaw_enu_rad: 1.5708, acceptance_m: 0.05, hold_s: 15.0}
   land_at_end: true
+mock:
+  estimator: {model: ideal}        # the law judged on exact truth (the calibrated estimate: sitl_mock/estimator.py)
 criteria:
   mission_complete: {equals: true, why: "both points reached within 5 cm and held"}
   segments.1.settle_time_s: {max: 10.0, why: "prefilter omega_n 1.5 rad/s settles a 5 m step to 1 % (5 cm) in ~4.4 s; 10 s leaves room for the cascade"}

@@ -2,6 +2,8 @@
 name: takeoff-hover
 description: Vertical take-off, hover 3 m above the start (mission hover-3m), land; no disturbance.
 mission: hover-3m
+mock:
+  estimator: {model: ideal}        # the law judged on exact truth (the calibrated estimate: sitl_mock/estimator.py)
 criteria:
   mission_complete: {equals: true, why: "the hover point was reached and held for its 15 s"}
   hover_settle_worst_s: {max: 15.0, why: "the daemon issue's settle bound (5 cm), counted from the segment start"}

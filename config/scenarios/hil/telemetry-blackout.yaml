@@ -4,6 +4,7 @@ name: telemetry-blackout
 description: Paper hover point under cos(0.5 t); nothing from the vehicle passes in [20, 24) s simulated.
 mission: paper-hover
 mock:
+  estimator: {model: ideal}        # the law judged on exact truth (the calibrated estimate: sitl_mock/estimator.py)
   disturbance:
     - {kind: cosine, channels: [x, y, z], amplitude: 1.0, omega_rad_s: 0.5}
   faults:

@@ -10,6 +10,7 @@ mission:
     - {kind: hover, position_enu_m: [0.0, 0.0, 5.0], yaw_enu_rad: 1.5708, acceptance_m: 0.05, hold_s: 30.0, timeout_s: 40.0}
   land_at_end: true
 mock:
+  estimator: {model: ideal}        # the law judged on exact truth (the calibrated estimate: sitl_mock/estimator.py)
   wind_ned_m_s: [4.0, 3.0, 0.0]
   disturbance:
     - {kind: gust, channels: [x], value: 2.0, t_s: 30.0, duration_s: 3.0}
