@@ -25,6 +25,9 @@ command_filter:                 # phi_d, theta_d -> value, rate, acceleration (p
 prefilter:                      # step references -> r, r_dot, r_ddot (ndo-sbc.md §6.7)
   enabled: true
   omega_n_rad_s: 1.5
+velocity_filter:                # daemon/replay: the law's velocity made consistent with the estimated
+  enabled: false                #   position (offboard/control/velocity_filter.py); the paper plant is exact
+  omega_rad_s: 2.0              #   crossover: below it the velocity is the position's derivative
 limits:
   enabled: true
   min_thrust_n: 0.0

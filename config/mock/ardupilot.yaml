@@ -41,17 +41,21 @@ estimator:                       # EKF3 in SITL, fitted to ../shared/sitl/ardupi
   position_rate_hz: 400.0        # ArduCopter's main loop (SCHED_LOOP_RATE 400): the EKF output every loop
   attitude_rate_hz: 400.0
   delay_s: 0.0                   # velocity lag ~0; position lags truth 16-26 ms in the figure-eight (not modelled)
-  position_ned_m:                # hover std 4-6 / 3-4 / 7-18 mm, 1/e ~2 s (20-30 mm in the figure-eight)
+  position_ned_m:                # XKF1 - SIM2 in 12 s hover windows (10 Hz): std 4-6 / 3-4 / 7-18 mm, 1/e 1.8-2.3 s.
+    # In so short a window a 2 s Gauss-Markov process would show a 1/e time of 1.1 s: the error is
+    # slow and smooth. tau 20 s with a 1 s lag gives window std 0.32 sigma and 1/e 1.9 s (simulated
+    # with the same windows), and lets a position loop follow it, as the recorded hovers show (the
+    # robust law's hover held 1.2-1.5 mm about its mean by this estimate).
     mean: [0.0, 0.0, 0.0]        # SIM2's origin differs from the EKF's by (-1, 2, 9) cm: not an estimate error
-    sigma: [0.006, 0.005, 0.012]
-    tau_s: [2.0, 2.0, 2.0]
-    smooth_s: [0.02, 0.02, 0.02]
+    sigma: [0.015, 0.012, 0.03]
+    tau_s: [20.0, 20.0, 20.0]
+    smooth_s: [1.0, 1.0, 1.0]
   velocity_ned_m_s:              # hover std 4-6 / 3-4 / 1-2 mm/s, 1/e ~2 s
     mean: [-0.016, 0.015, 0.0]   # LOCAL_POSITION_NED reports (-0.016, +0.015) m/s while the position stays put (both
                                  #   recorded hovers, and vs SIM2 in all four flights): a bias, not motion
     sigma: [0.005, 0.004, 0.002]
     tau_s: [2.0, 2.0, 2.0]
-    smooth_s: [0.02, 0.02, 0.02]
+    smooth_s: [0.1, 0.1, 0.1]    # recorded velocity increments 0.08-0.10 mm/s per 10 ms (x, y): a smooth output
   attitude_rad:                  # ATT vs SIM: roll/pitch +0.17 +/- 0.02 deg, yaw +0.1..0.6 +/- 0.2..0.4 deg
     mean: [0.0030, 0.0029, 0.0]
     sigma: [0.0004, 0.0004, 0.0060]

@@ -5,8 +5,8 @@ Every controller is a plain object stepped with ``step(t_s, state, reference)`` 
 """
 
 from offboard.control.config import CHANNELS, ControllerConfig
-from offboard.control.factory import make_controller
+from offboard.control.factory import make_controller, make_velocity_filter
 from offboard.control.types import ControlOutput, ControlSignals, Reference, VehicleState
 
 __all__ = ["CHANNELS", "ControlOutput", "ControlSignals", "ControllerConfig", "Reference",
-           "VehicleState", "make_controller"]
+           "VehicleState", "make_controller", "make_velocity_filter"]

@@ -71,6 +71,21 @@ class FilterConfig:
 
 
 @dataclass(frozen=True, slots=True)
+class VelocityFilterConfig:
+    """The velocity the law is fed, made consistent with the estimated position
+    (:mod:`offboard.control.velocity_filter`): ``omega_rad_s`` is the crossover below which the
+    velocity comes from the position's derivative."""
+
+    enabled: bool
+    omega_rad_s: float = field(metadata=bounds(gt=0, le=50))
+
+
+#: The filter's setting where a configuration does not name it: off, as in the versions before it
+#: existed, so their recordings replay bit for bit. ``config/controllers/defaults.yaml`` sets it.
+VELOCITY_FILTER_ABSENT = VelocityFilterConfig(enabled=False, omega_rad_s=2.0)
+
+
+@dataclass(frozen=True, slots=True)
 class LimitsConfig:
     """Physical limits. ``enabled: false`` (paper variant) keeps only the NaN-safety guards.
 
@@ -142,6 +157,8 @@ class ControllerConfig:
     thrust_lag_s: float = field(metadata=bounds(ge=0))
     pid: PidConfig
     model: VehicleParams
+    #: Velocity made consistent with the estimated position before the law sees it (daemon and replay).
+    velocity_filter: VelocityFilterConfig = VELOCITY_FILTER_ABSENT
 
     def __post_init__(self) -> None:
         if not self.command_filter.enabled:

@@ -8,6 +8,7 @@ from offboard.control.config import ControllerConfig
 from offboard.control.ndo_sbc import NdoSbcController, OutputMode
 from offboard.control.pid import CascadedPid
 from offboard.control.types import ControlOutput, Reference, VehicleState
+from offboard.control.velocity_filter import VelocityConsistencyFilter
 
 
 class Controller(Protocol):
@@ -25,3 +26,11 @@ def make_controller(cfg: ControllerConfig, output: OutputMode = "torque") -> Con
     if cfg.variant == "pid":
         return CascadedPid(cfg, output)
     return NdoSbcController(cfg, output)
+
+
+def make_velocity_filter(cfg: ControllerConfig) -> VelocityConsistencyFilter | None:
+    """The filter that makes the law's velocity consistent with the estimated position, or None
+    (``velocity_filter.enabled: false``). Whoever steps the law with telemetry (daemon, replay)
+    applies it through :func:`offboard.daemon.lawstep.law_inputs` and resets it with the law."""
+    vf = cfg.velocity_filter
+    return VelocityConsistencyFilter(vf.omega_rad_s) if vf.enabled else None

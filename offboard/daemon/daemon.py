@@ -43,7 +43,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from offboard.clock import ManualClock, WallClock
-from offboard.control import make_controller
+from offboard.control import make_controller, make_velocity_filter
 from offboard.control.types import NonFiniteInputError, Reference
 from offboard.daemon.autopilot import MODES, AutopilotKind, kind_from_heartbeat, set_mode_params
 from offboard.daemon.config import DaemonSettings
@@ -141,6 +141,7 @@ class OffboardDaemon:
         self.stop_request = stop or asyncio.Event()
         self.period_s = 1.0 / self.cfg.rate_hz
         self.controller = make_controller(settings.controller, output="rates")
+        self.velocity_filter = make_velocity_filter(settings.controller)
         lim = settings.controller.limits
         self.max_rates = (lim.max_roll_rate_rad_s, lim.max_pitch_rate_rad_s, lim.max_yaw_rate_rad_s)
         self.assembler = StateAssembler()
@@ -333,6 +334,8 @@ class OffboardDaemon:
         if not await self._await_mode(modes.offboard, armed=True):
             raise DaemonError(f"not armed in {modes.offboard}")
         self.controller.reset()
+        if self.velocity_filter is not None:
+            self.velocity_filter.reset()
         self._offboard_t0 = self.vehicle_time_s
         self.phase = "flying"
         self.event("offboard control started")
@@ -340,7 +343,7 @@ class OffboardDaemon:
     # -- the loop -----------------------------------------------------------------------------
     def _law_step(self, t_s: float) -> RateSetpoint:
         """One step of the law in the ``flying`` phase; sets ``_law_stop`` on any safety event."""
-        inputs = law_inputs(self.assembler, t_s, self.cfg.predict_latency)
+        inputs = law_inputs(self.assembler, t_s, self.cfg.predict_latency, self.velocity_filter)
         if inputs is None:
             self._law_stop = "no state"
             return self._setpoint

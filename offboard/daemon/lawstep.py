@@ -5,13 +5,18 @@ latency; in lockstep exactly the link's delay). The law is stepped at t_law = ma
 with the state predicted to t_law at constant velocity and Euler rates (``predict_latency``), and
 with ``state_time_s = t_state`` so the observers pair each measured velocity change with the
 inputs that were in force over it (:class:`offboard.control.ndo.InputHistory`).
+
+With a :class:`~offboard.control.velocity_filter.VelocityConsistencyFilter` (``controller.velocity_filter``)
+the measured velocity is first made consistent with the measured position, sample by sample at
+the sample's own time, and the prediction then uses that velocity.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from offboard.control.types import VehicleState
+from offboard.control.velocity_filter import VelocityConsistencyFilter
 from offboard.daemon.state import StateAssembler
 
 
@@ -30,11 +35,14 @@ def predict(st: VehicleState, dt_s: float) -> VehicleState:
                         euler_rate_rad_s=r, rotor_gyro_rad_s=st.rotor_gyro_rad_s)
 
 
-def law_inputs(assembler: StateAssembler, t_s: float, predict_latency: bool) -> LawInputs | None:
+def law_inputs(assembler: StateAssembler, t_s: float, predict_latency: bool,
+               velocity_filter: VelocityConsistencyFilter | None = None) -> LawInputs | None:
     st = assembler.state()
     if st is None:
         return None
     t_state = assembler.state_time_s
+    if velocity_filter is not None:
+        st = replace(st, vel_enu_m_s=velocity_filter.update(t_state, st.pos_enu_m, st.vel_enu_m_s))
     t_law = max(t_s, t_state)
     if predict_latency and t_law > t_state:
         st = predict(st, t_law - t_state)

@@ -44,7 +44,7 @@ from pathlib import Path
 from typing import Any
 
 from offboard.conf import Layers, build, read_yaml, to_plain
-from offboard.control import make_controller
+from offboard.control import make_controller, make_velocity_filter
 from offboard.control.types import NonFiniteInputError, VehicleState
 from offboard.daemon.config import DaemonSettings
 from offboard.daemon.lawstep import LawInputs, law_inputs
@@ -116,6 +116,7 @@ def replay_recording(path: str | Path, recorder: Recorder | None = None, *, conf
     settings_, changed = settings if settings is not None else settings_from_recording(rec, config, sets)
     meta = rec.metadata.get("offboard", {})
     ctrl = make_controller(settings_.controller, output="rates")
+    vfilter = make_velocity_filter(settings_.controller)
     lim = settings_.controller.limits
     max_rates = (lim.max_roll_rate_rad_s, lim.max_pitch_rate_rad_s, lim.max_yaw_rate_rad_s)
     codec = MavCodec(255, 190)
@@ -198,6 +199,8 @@ def replay_recording(path: str | Path, recorder: Recorder | None = None, *, conf
             phase = d.get("phase", "")
             if d.get("reset") or (phase == "flying" and last_phase != "flying"):
                 ctrl.reset()
+                if vfilter is not None:
+                    vfilter.reset()
             last_phase = phase
             if d.get("step") is False:
                 continue
@@ -206,7 +209,7 @@ def replay_recording(path: str | Path, recorder: Recorder | None = None, *, conf
                 t_first = t if t_first is None else t_first
                 t_last = t
             tick_t = float(t) if isinstance(t, float | int) else asm.state_time_s
-            pending = {"tick": d, "inputs": law_inputs(asm, tick_t, settings_.daemon.predict_latency)}
+            pending = {"tick": d, "inputs": law_inputs(asm, tick_t, settings_.daemon.predict_latency, vfilter)}
         elif topic == "/control/signals":
             if recorder is not None:
                 recorder.copy("/recorded/control/signals", S.CONTROL_SIGNALS, d.get("t_s", now[0]), m.raw)

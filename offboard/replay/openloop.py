@@ -20,10 +20,10 @@ from __future__ import annotations
 
 import collections
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
-from offboard.control import make_controller
+from offboard.control import make_controller, make_velocity_filter
 from offboard.control.types import NonFiniteInputError, Reference, VehicleState
 from offboard.daemon.config import DaemonSettings
 from offboard.daemon.setpoint import RateSetpoint, UnsafeSetpoint, rate_setpoint
@@ -65,6 +65,7 @@ class OpenLoop:
     def __init__(self, settings: DaemonSettings, recorder: Recorder | None = None, gap_s: float = 0.5) -> None:
         self.settings = settings
         self.ctrl = make_controller(settings.controller, output="rates")
+        self.vfilter = make_velocity_filter(settings.controller)
         lim = settings.controller.limits
         self.max_rates = (lim.max_roll_rate_rad_s, lim.max_pitch_rate_rad_s, lim.max_yaw_rate_rad_s)
         self.rec = recorder
@@ -80,6 +81,8 @@ class OpenLoop:
 
     def _new_segment(self, t_s: float, key: Any, st: VehicleState, why: str) -> None:
         self.ctrl.reset()
+        if self.vfilter is not None:
+            self.vfilter.reset()
         self.stats.resets += 1
         self._segment = key
         self._hold = Reference(pos_enu_m=st.pos_enu_m, yaw_rad=st.euler_rad[2])
@@ -111,6 +114,8 @@ class OpenLoop:
         self._t_prev = t_s
         assert self._hold is not None
         ref = target if target is not None else self._hold
+        if self.vfilter is not None:
+            st = replace(st, vel_enu_m_s=self.vfilter.update(t_s, st.pos_enu_m, st.vel_enu_m_s))
         try:
             out = self.ctrl.step(t_s, st, ref)
             sp = rate_setpoint(out, self.max_rates)

@@ -22,7 +22,7 @@ from pymavlink.dialects.v10 import ardupilotmega as mavlink1
 
 from offboard import frames
 from offboard.conf import to_plain
-from offboard.control import make_controller
+from offboard.control import make_controller, make_velocity_filter
 from offboard.control.types import Reference
 from offboard.daemon.config import DaemonSettings
 from offboard.daemon.lawstep import law_inputs
@@ -206,6 +206,7 @@ def record_synthetic_flight(path: str | Path, settings: DaemonSettings, *, ticks
     codec = MavCodec(1, 191)
     asm = StateAssembler()
     ctrl = make_controller(settings.controller, output="rates")
+    vfilter = make_velocity_filter(settings.controller)
     lim = settings.controller.limits
     max_rates = (lim.max_roll_rate_rad_s, lim.max_pitch_rate_rad_s, lim.max_yaw_rate_rad_s)
     period = 1.0 / rate_hz
@@ -253,13 +254,15 @@ def record_synthetic_flight(path: str | Path, settings: DaemonSettings, *, ticks
             phase = "flying" if k >= preroll_ticks else "preroll"
             rec.tick(t, asm.state_time_s, phase)
             n.ticks += 1
-            inputs = law_inputs(asm, t, settings.daemon.predict_latency)  # as the daemon does
+            if phase == "flying" and not flying:
+                ctrl.reset()  # as the daemon does at the switch into offboard: before the first step
+                if vfilter is not None:
+                    vfilter.reset()
+                flying = True
+            inputs = law_inputs(asm, t, settings.daemon.predict_latency, vfilter)  # as the daemon does
             sp = IDLE
             if phase == "flying" and inputs is not None:
                 st = inputs.state
-                if not flying:
-                    ctrl.reset()
-                    flying = True
                 tau = t - 10.0
                 w = 0.3
                 ref = Reference(pos_enu_m=(2.0 + math.cos(w * tau), 1.0 + math.sin(w * tau), 3.2),
