@@ -65,7 +65,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
-    from offboard.bench import DEFAULT_OUT, run_bench
+    from offboard.bench.cli import DEFAULT_OUT, run_bench
 
     run_bench(Path(args.out) if args.out else DEFAULT_OUT, quick=args.quick, realtime=not args.no_realtime,
               rate_hz=args.rate_hz, flood_fps=args.flood_fps)

@@ -156,7 +156,7 @@ class Gcs:
 
 
 class LockstepController:
-    """A scripted controller for lockstep runs (tests, ``bench_mock``), on the caller's event loop.
+    """A scripted controller for lockstep runs (tests, :mod:`offboard.bench.mock`), on the caller's event loop.
 
     Per frame: wait for the vehicle's end-of-frame marker (SYSTEM_TIME with ``time_boot_ms`` = the
     granted time), hand the frame's messages to *script* — which may return ``(rates_frd, thrust)``

@@ -10,7 +10,7 @@ import socket
 
 import pytest
 
-from offboard.bench_flood import KINDS, flood, junk_pool
+from offboard.bench.flood import KINDS, flood, junk_pool
 from offboard.cli import main
 from offboard.daemon.daemon import LoopStats
 from offboard.mavlink.codec import MavCodec

@@ -3,7 +3,7 @@ within their bounds, memory does not grow, and a flight under a 10,000 frames/s 
 time) meets the clean demo's bounds; the mock keeps its telemetry rates with several clients.
 
 Wall-clock rates and latencies under load are measured by the benchmark
-(``python -m offboard.daemon.bench --flood-fps``), not asserted here.
+(``python -m offboard.bench.daemon --flood-fps``), not asserted here.
 """
 
 from __future__ import annotations

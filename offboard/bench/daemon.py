@@ -1,6 +1,6 @@
 """Daemon loop benchmark in real time: rate, jitter, latency, late setpoints, CPU; optionally under a flood.
 
-``python -m offboard.daemon.bench [--rates 100 250 500] [--flood-fps 10000] [--profile] [--out DIR]``.
+``python -m offboard.bench.daemon [--rates 100 250 500] [--flood-fps 10000] [--profile] [--out DIR]``.
 For each loop rate the mock runs as a separate process (``sitl-mock --speedup 1``, so the daemon's
 CPU time is its own), the daemon flies ``config/missions/hover-3m.yaml`` on the wall clock (not
 lockstep), with ATTITUDE and LOCAL_POSITION_NED requested at the loop rate.
@@ -9,7 +9,7 @@ lockstep), with ATTITUDE and LOCAL_POSITION_NED requested at the loop rate.
   send of the setpoint it produced (the daemon's ``loop`` statistics, ``flying`` phase);
 * **lateness**: each setpoint's send time minus its tick's scheduled time on the wall clock;
   a setpoint is **late** when that exceeds one loop period (every streamed setpoint counts);
-* with ``--flood-fps N`` a second process (:mod:`offboard.bench_flood`) sends N junk datagrams per
+* with ``--flood-fps N`` a second process (:mod:`offboard.bench.flood`) sends N junk datagrams per
   second to the daemon's UDP port for the whole flight (MAVLink 2 frames from other system ids,
   unknown message ids, random bytes), and what it actually sent, the daemon's drop counters and
   the kernel's receive drops on the daemon's socket are reported beside the loop figures.
@@ -39,7 +39,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from offboard.bench_flood import peak_rss_mib
+from offboard.bench.flood import peak_rss_mib
 from offboard.clock import WallClock
 from offboard.daemon.config import load_daemon_settings
 from offboard.daemon.daemon import LoopStats, OffboardDaemon
@@ -72,7 +72,7 @@ def bench_mission(hold_s: float | None = None) -> Mission:
 
 async def _start_flooder(port: int, flood_fps: float) -> asyncio.subprocess.Process:
     return await asyncio.create_subprocess_exec(
-        sys.executable, "-m", "offboard.bench_flood", "--target", f"127.0.0.1:{port}", "--rate-fps", str(flood_fps),
+        sys.executable, "-m", "offboard.bench.flood", "--target", f"127.0.0.1:{port}", "--rate-fps", str(flood_fps),
         stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.DEVNULL)
 
 

@@ -1,4 +1,4 @@
-"""A junk-frame UDP flooder for the daemon benchmark: ``python -m offboard.bench_flood --target HOST:PORT``.
+"""A junk-frame UDP flooder for the daemon benchmark: ``python -m offboard.bench.flood --target HOST:PORT``.
 
 Sends ``--rate-fps`` datagrams per second (one MAVLink-sized frame each) to *target*, paced on the
 wall clock (every ~0.5 ms it sends what is due since the start, so the rate holds on average and

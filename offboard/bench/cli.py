@@ -1,32 +1,7 @@
-"""``offboard bench``: every speed measurement of the project in one command, written to ``bench.json``.
+"""``offboard bench``: run every section of :mod:`offboard.bench`, print one table, write ``bench.json``.
 
-Sections (each one the function its own benchmark module runs, so there is one code path):
-
-* ``controller`` / ``ndo``: one step of the control law (robust, paper, PID; torque and rate output)
-  and of the disturbance observer, µs (median over repetitions, ``time.perf_counter``);
-* ``paper_sim``: the 30 s paper scenario at 1 kHz (:func:`offboard.simulate.simulate`), wall time;
-* ``physics``: one 6-DOF step of the mock (:mod:`sitl_mock.bench_physics`), µs;
-* ``mock_lockstep``: the mock in lockstep alone / with a trivial controller over UDP / free-running
-  (:mod:`sitl_mock.bench_mock`), as multiples of real time;
-* ``daemon_lockstep_<R>hz``: the daemon (the NDO-SBC law) flying ``hover-3m`` against the in-process
-  mock in lockstep (``offboard demo``'s code path): the closed loop's real-time factor;
-* ``timer_baseline_<R>hz``: an empty asyncio loop on the daemon's schedule: the lateness the machine
-  itself adds (timer wake-ups, other processes), to read the daemon's lateness against;
-* ``daemon_realtime_<R>hz`` and ``daemon_flood_<R>hz``: the daemon at R Hz on the wall clock against
-  ``sitl-mock --speedup 1`` in a subprocess, without and with a junk flooder process
-  (:mod:`offboard.daemon.bench`, :mod:`offboard.bench_flood`): loop rate, jitter, telemetry→setpoint
-  latency, setpoint lateness and late setpoints, CPU, drop counters (skipped with ``--no-realtime``);
-* ``mock_realtime_clients_<R>hz``: ``sitl-mock --speedup 1`` with 1 and with 4 UDP peers, ATTITUDE
-  at R Hz: worst peer's rate, arrival-interval p50 / p99 / max, simulated / wall time, missed samples
-  (:mod:`sitl_mock.bench_clients`; skipped with ``--no-realtime``);
-* ``replay``: replay throughput of a 250 Hz recording (:mod:`offboard.replay.bench`);
-* ``memory``: peak resident set size of this process (``ru_maxrss``; everything in-process: the law,
-  the simulations, the daemon, the replays), its peak after each section, and the peaks of the
-  ``sitl-mock`` and flooder subprocesses (``VmHWM`` from ``/proc``: a child's ``ru_maxrss`` would
-  include the copy of this process it was forked as).
-
-Numbers describe the machine they ran on (``machine`` in bench.json); they belong in the README
-with the machine named, never in a pass/fail test.
+Each section is the function its own module runs alone (``python -m offboard.bench.<module>``), so a
+figure has one code path; this module only turns their results into ``section.key`` entries.
 """
 
 from __future__ import annotations
@@ -38,7 +13,6 @@ import math
 import os
 import platform
 import resource
-import statistics
 import subprocess
 import sys
 import time
@@ -46,84 +20,28 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from offboard.control import make_controller
-from offboard.control.ndo import DisturbanceObserver
-from offboard.control.types import Reference, VehicleState
-from offboard.scenario import load_scenario
-from offboard.simulate import simulate
+from offboard.bench.law import controller_steps, ndo_steps, paper_sim
 
 SCHEMA_VERSION = 1
 DEFAULT_OUT = Path("runs") / "bench"
 
 
-def _per_call_us(fn: Any, n: int, repeats: int) -> float:
-    samples = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        for _ in range(n):
-            fn()
-        samples.append((time.perf_counter() - t0) / n * 1e6)
-    return statistics.median(samples)
-
-
-def controller_step_us(variant: str, output: str, n: int, repeats: int) -> float:
-    sc = load_scenario(sets=[f"controller.variant={variant}"])
-    ctrl = make_controller(sc.controller, output=output)  # type: ignore[arg-type]
-    state = VehicleState((4.9, 5.1, 9.9), (0.1, -0.1, 0.05), (0.02, -0.01, 0.09), (0.1, 0.0, -0.1))
-    ref = Reference((5.0, 5.0, 10.0), 0.1)
-    clock = [0.0]
-
-    def step() -> None:
-        clock[0] += 0.001
-        ctrl.step(clock[0], state, ref)
-
-    return _per_call_us(step, n, repeats)
-
-
-def ndo_step_us(n: int, repeats: int) -> float:
-    obs = DisturbanceObserver(10.0)
-    v = [0.0]
-
-    def step() -> None:
-        v[0] += 1e-4
-        obs.update(v[0], 0.001)
-        obs.applied(0.5)
-
-    return _per_call_us(step, n, repeats)
-
-
 # -- the sections ------------------------------------------------------------------------------
-def _controller(quick: bool) -> dict[str, float]:
-    n, repeats = (2000, 3) if quick else (20000, 5)
-    return {f"{variant}_{output}_step_us": controller_step_us(variant, output, n, repeats)
-            for variant in ("robust", "paper", "pid") for output in ("torque", "rates")}
-
-
-def _ndo(quick: bool) -> dict[str, float]:
-    n, repeats = (2000, 3) if quick else (20000, 5)
-    return {"step_us": ndo_step_us(n * 5, repeats)}
-
-
-def _paper_sim(quick: bool) -> dict[str, float]:
-    walls = [simulate(load_scenario()).wall_time_s for _ in range(1 if quick else 3)]
-    return {"sim_s": 30.0, "wall_s": min(walls), "x_realtime": 30.0 / min(walls)}
-
-
 def _physics(quick: bool) -> dict[str, float]:
-    from sitl_mock.bench_physics import run
+    from offboard.bench.physics import run
 
     return {f"{case}_step_us": r["step_us"] for case, r in run(20_000 if quick else 200_000).items()}
 
 
 def _mock_lockstep(quick: bool) -> dict[str, float]:
-    from sitl_mock.bench_mock import run
+    from offboard.bench.mock import run
 
     r = run(2.0 if quick else 20.0)
     return {k: v for k, v in r.items() if k not in ("frame_ms",)}
 
 
 def _daemon_lockstep(rate_hz: float, quick: bool) -> dict[str, Any]:
-    from offboard.daemon.bench import bench_mission
+    from offboard.bench.daemon import bench_mission
     from offboard.demo import fly_mock
 
     run = asyncio.run(fly_mock("px4", bench_mission(1.0 if quick else None),
@@ -136,25 +54,25 @@ def _daemon_lockstep(rate_hz: float, quick: bool) -> dict[str, Any]:
 
 
 def _daemon_realtime(rate_hz: float, flood_fps: float, quick: bool) -> dict[str, Any]:
-    from offboard.daemon.bench import measure
+    from offboard.bench.daemon import measure
 
     return asyncio.run(measure(rate_hz, flood_fps, hold_s=2.0 if quick else None))
 
 
 def _mock_clients(rate_hz: float, quick: bool) -> dict[str, float]:
-    from sitl_mock.bench_clients import run
+    from offboard.bench.clients import run
 
     return run(4, 2.0 if quick else 10.0, rate_hz)
 
 
 def _timer_baseline(rate_hz: float, quick: bool) -> dict[str, float]:
-    from offboard.daemon.bench import timer_baseline
+    from offboard.bench.daemon import timer_baseline
 
     return asyncio.run(timer_baseline(rate_hz, 2.0 if quick else 10.0))
 
 
 def _replay(quick: bool) -> dict[str, float]:
-    from offboard.replay.bench import run
+    from offboard.bench.replay import run
 
     r = run(2.0, 1) if quick else run(20.0, 5)
     return {k: v for k, v in r.items() if k != "rate_hz"}
@@ -184,7 +102,7 @@ def machine() -> dict[str, Any]:
 
 
 def git_commit() -> dict[str, Any] | None:
-    root = Path(__file__).resolve().parents[1]
+    root = Path(__file__).resolve().parents[2]
     try:
         commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True,
                                 timeout=10, check=True).stdout.strip()
@@ -218,9 +136,9 @@ def run_bench(out_dir: Path | None = DEFAULT_OUT, quick: bool = False, realtime:
     }
     r = int(rate_hz)
     sections: list[tuple[str, Callable[[], dict[str, Any]]]] = [
-        ("controller", lambda: _controller(quick)),
-        ("ndo", lambda: _ndo(quick)),
-        ("paper_sim", lambda: _paper_sim(quick)),
+        ("controller", lambda: controller_steps(quick)),
+        ("ndo", lambda: ndo_steps(quick)),
+        ("paper_sim", lambda: paper_sim(quick)),
         ("physics", lambda: _physics(quick)),
         ("mock_lockstep", lambda: _mock_lockstep(quick)),
         (f"daemon_lockstep_{r}hz", lambda: _daemon_lockstep(rate_hz, quick)),
@@ -256,7 +174,7 @@ def run_bench(out_dir: Path | None = DEFAULT_OUT, quick: bool = False, realtime:
         "peak_rss_bench_process_mib": "ru_maxrss of this process (RUSAGE_SELF): the law, the simulations, "
                                       "the daemon (in real time too), the replays all run in it",
         "peak_rss_sitl_mock_process_mib": "VmHWM of the sitl-mock --speedup 1 subprocess of the real-time runs",
-        "peak_rss_flooder_process_mib": "VmHWM of the junk flooder subprocess (python -m offboard.bench_flood)",
+        "peak_rss_flooder_process_mib": "VmHWM of the junk flooder subprocess (python -m offboard.bench.flood)",
         "rusage_children_maxrss_mib": _rss_mib(resource.RUSAGE_CHILDREN),
         "rusage_children_note": "ru_maxrss of RUSAGE_CHILDREN is not used: on Linux a child's maxrss includes "
                                 "the copy of this (large) process it was forked as before its exec",

@@ -1,4 +1,4 @@
-"""Lockstep speed of the mock: ``python -m sitl_mock.bench_mock [--seconds 20] [--profile]``.
+"""Lockstep speed of the mock: ``python -m offboard.bench.mock [--seconds 20] [--profile]``.
 
 1 kHz physics, PX4 personality, 250 Hz telemetry (ATTITUDE and LOCAL_POSITION_NED raised to 250 Hz
 on top of PX4's onboard defaults, as an offboard controller would), lockstep frames of 4 ms. Three

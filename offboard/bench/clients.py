@@ -1,4 +1,4 @@
-"""Real-time timing of the mock with several clients: ``python -m sitl_mock.bench_clients [--clients 4]``.
+"""Real-time timing of the mock with several clients: ``python -m offboard.bench.clients [--clients 4]``.
 
 ``sitl-mock --speedup 1`` runs as a subprocess; *clients* UDP peers (ground-station ids 245-…) each
 heartbeat at 1 Hz to its port, the first asks for ATTITUDE at *rate_hz* (stream rates are per link,

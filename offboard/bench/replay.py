@@ -1,4 +1,4 @@
-"""Replay throughput benchmark (not a test): ``python -m offboard.replay.bench [--seconds S] [--repeat N]``.
+"""Replay throughput benchmark (not a test): ``python -m offboard.bench.replay [--seconds S] [--repeat N]``.
 
 A synthetic 250 Hz flight (ticks, ATTITUDE + LOCAL_POSITION_NED each tick, HEARTBEAT 1 Hz, a
 second system) is recorded by the daemon procedure of :mod:`offboard.replay.synthetic`, then

@@ -1,4 +1,4 @@
-"""Time one physics step of :class:`sitl_mock.multirotor.Multirotor`: ``python -m sitl_mock.bench_physics``.
+"""Time one physics step of :class:`sitl_mock.multirotor.Multirotor`: ``python -m offboard.bench.physics``.
 
 Runs a hovering vehicle through a gentle rate manoeuvre (mixer fast path) and an aggressive one
 (saturating, PX4 desaturation path), with and without wind and a disturbance set, and prints µs per
