@@ -58,7 +58,7 @@ def tilt_rad(roll: np.ndarray, pitch: np.ndarray) -> np.ndarray:
 
 
 def paper_metrics(res: SimResult) -> dict[str, Any]:
-    """The metrics of ``offboard paper`` (keys listed in the README)."""
+    """The metrics of ``offboard paper`` (keys listed in docs/paper.md)."""
     s, t = res.series, res.t
     sc = res.scenario
     tx, ty, tz = sc.target.position_m

@@ -103,7 +103,7 @@ def _assert_good_flight(m: dict[str, Any]) -> None:
 
 async def test_link_down_both_ways_for_2_s_hands_over_to_hold(tmp_path: Path) -> None:
     """Both directions black out for 2.0 s of vehicle time at 20 s (mid-hover). Defined behaviour
-    (README fault table): the daemon's staleness limit (``stale_after_s`` = 0.3 s) is far shorter
+    (the fault table of docs/hardening.md): the daemon's staleness limit (``stale_after_s`` = 0.3 s) is far shorter
     than the outage, so the law stops 0.3 s in and the daemon asks for Hold; while the link is down
     its command is lost and the vehicle's own offboard-loss failsafe fires COM_OF_LOSS_T = 1 s after
     the last setpoint it got (PX4: COM_OBL_RC_ACT 0 → POSCTL); when the link returns the daemon's

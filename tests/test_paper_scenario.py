@@ -80,7 +80,7 @@ def test_observer_is_what_makes_the_difference(paper_runs) -> None:
 
 
 def test_paper_variant_documented_behaviour(paper_runs) -> None:
-    """The paper's exact law (sign, unbounded δ̂, no limits): see README "The paper variant"."""
+    """The paper's exact law (sign, unbounded δ̂, no limits): see docs/paper.md, "The `paper` variant"."""
     res, m = paper_runs("paper")
     s, t = res.series, res.t
     # δ̂ never decreases under δ̂̇ = γ|s| and s chatters around 0, so δ̂ keeps growing: in the

@@ -15,7 +15,7 @@ daemon:
   mode_confirm_timeout_s: 5.0    # a requested mode must show in the HEARTBEAT within this time
   landing_timeout_s: 120.0
   lockstep_wait_wall_s: 2.0
-  predict_latency: true          # step the law with the state predicted to the tick time (see README)
+  predict_latency: true          # step the law with the state predicted to the tick time (docs/control-law.md)
   phase_lock: true               # wall clock: tick 1.5 ms after the telemetry arrives (when it comes at the loop rate)
   takeoff_altitude_m: 1.5        # climb vertically this much (holding x, y, yaw) before the mission
   takeoff_timeout_s: 30.0        # vehicle time; not there by then (underpowered, mis-set thrust): hand over      # lockstep: longest wall-clock wait for the vehicle's next frame
@@ -31,7 +31,7 @@ controller:
   # Rate-output mode: only stage 1 of the attitude backstepping is used (alpha = phi_d_dot - c e),
   # so c on roll/pitch/yaw is the attitude P gain of the cascade; PX4's MC_ROLL_P is 6.5, MC_YAW_P 2.8.
   # The other changes from the paper-plant defaults make the cascade robust to 30-40 ms of link
-  # latency (README "Rate-output mode"): with dead_zone 0.01 delta_hat sits at delta_max, so
+  # latency (docs/control-law.md, "Rate-output mode"): with dead_zone 0.01 delta_hat sits at delta_max, so
   # delta_max/boundary_width is a fixed extra gain; on z (2/0.05 = 40 /s) it left 8 deg of phase
   # margin and went unstable with 30 ms of latency, so z has no switching term (gamma 0); x, y get
   # a 1 m/s boundary layer (2 /s) and a faster observer (a = 30, consistent with the plant since it

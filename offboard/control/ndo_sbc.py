@@ -9,7 +9,7 @@ with references (φd, θd, ψd):
 * ``output="rates"`` (offboard, ndo-sbc.md §7): stage 1 gives desired Euler rates α, mapped to
   body rates; u1 is sent as normalized thrust and the *sent* thrust is what the z observer sees.
 
-Choices where the paper is silent (documented in README "Control law choices"):
+Choices where the paper is silent (documented in docs/control-law.md):
 
 * Ω (gyroscopic term) is taken from the state, 0 when unknown; the observers absorb it (§6.5).
 * The observers are fed the applied inputs: limited u1, (ux, uy) *realized* by the measured

@@ -11,7 +11,7 @@ mock:
 criteria:
   mission_complete: {equals: true, why: "the point was reached and held"}
   settle_time_s: {max: 15.0, why: "the daemon issue's settle bound"}
-  rms_position_error_m: {max: 0.03, why: "the daemon issue's 3 cm bound (README: 9 mm measured with this link)"}
+  rms_position_error_m: {max: 0.03, why: "the daemon issue's 3 cm bound (docs/harness.md: 9.4 mm measured with this link)"}
   max_commanded_tilt_rad: {max: 0.5237, why: "the 30 deg tilt limit is never commanded past"}
   landed: {equals: true, why: "the flight ends on the ground"}
   failsafe_count: {max: 0, why: "loss never starves the stream long enough for the offboard-loss failsafe"}
