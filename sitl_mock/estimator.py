@@ -132,7 +132,7 @@ class Estimator:
     """The estimate the autopilot publishes, updated after every physics step (:meth:`update`).
 
     Read it like the physics: ``pos_ned_m``, ``vel_ned_m_s``, ``q_ned_frd``, ``omega_frd_rad_s``
-    (and ``specific_force_frd_m_s2``, the accelerometer, passed through); ``t_position_us`` /
+    (and ``specific_force_frd_m_s2`` / ``accel_ned_m_s2``, from the accelerometer, passed through); ``t_position_us`` /
     ``t_attitude_us`` are the times of the samples held. With ``model: ideal`` it *is* the physics:
     :attr:`output` is the :class:`~sitl_mock.multirotor.Multirotor` itself and every stamp is the
     current time, so an ideal mock reports exactly what it did before this module existed.
@@ -167,7 +167,13 @@ class Estimator:
 
     @property
     def specific_force_frd_m_s2(self) -> Vec3:
+        """The accelerometer (sensors are not estimated)."""
         return self.phys.specific_force_frd_m_s2
+
+    @property
+    def accel_ned_m_s2(self) -> Vec3:
+        """Acceleration, NED: passed through — the EKF's comes from the accelerometer, not its states."""
+        return self.phys.accel_ned_m_s2
 
     def reset(self, t_us: int) -> None:
         """Publish a first sample at *t_us* (boot, or the physics reset to a new state)."""
