@@ -310,12 +310,12 @@ class ArduPilot(Autopilot):
         if self.guided_sub != "angle" or self._task != "angle":
             self.guided_sub = "angle"
             self.enter_task("angle", self.veh.t_us)
-            self._z_target = self.phys.pos_ned_m[2]
+            self._z_target = self.nav.pos_ned_m[2]
             # AC_AttitudeControl starts its targets from where the vehicle is.
-            self._att_target = self.phys.q_ned_frd
-            self._rate_target = self.phys.omega_frd_rad_s
+            self._att_target = self.nav.q_ned_frd
+            self._rate_target = self.nav.omega_frd_rad_s
         if self._angle_use_thrust and not use_thrust:
-            self._z_target = self.phys.pos_ned_m[2]
+            self._z_target = self.nav.pos_ned_m[2]
         self._angle_q, self._angle_rates, self._angle_value = q, rates, value
         self._angle_use_thrust = use_thrust
         self._angle_t_us = self.veh.t_us
@@ -450,13 +450,13 @@ class ArduPilot(Autopilot):
         if self._angle_q is None:
             rates = self._body_rate_control(self._angle_rates)
         else:
-            rates = self.guidance.attitude_rates(phys.q_ned_frd, self._angle_q, self._angle_rates)
+            rates = self.guidance.attitude_rates(self.nav.q_ned_frd, self._angle_q, self._angle_rates)
         if self._angle_use_thrust:
             return max(0.0, value), rates
         climb_down = -value
         self._z_target += climb_down * self.veh.dt_us * 1e-6
         self._z_target = min(self._z_target, 0.0)
-        return self.guidance.climb_thrust(t_us, phys, self._z_target, climb_down), rates
+        return self.guidance.climb_thrust(t_us, self.nav, self._z_target, climb_down), rates
 
     def _cache_accel(self) -> None:
         """ATC_ACCEL_R/P/Y_MAX, cdeg/s² → rad/s² (0: no limit)."""
@@ -478,7 +478,7 @@ class ArduPilot(Autopilot):
             shaped.append(max(prev - lim, min(prev + lim, want)) if lim > 0.0 else want)
         self._rate_target = (shaped[0], shaped[1], shaped[2])
         self._att_target = _integrate(self._att_target, self._rate_target, dt)
-        return self.guidance.attitude_rates(self.phys.q_ned_frd, self._att_target, self._rate_target)
+        return self.guidance.attitude_rates(self.nav.q_ned_frd, self._att_target, self._rate_target)
 
     def _fly_takeoff(self, t_us: int) -> Command:
         if self._task != "takeoff":  # spooling up since the ACK (task "idle"), then climbing
@@ -502,10 +502,10 @@ class ArduPilot(Autopilot):
                 if t_us - self._angle_t_us > timeout_us:
                     # Level at the current yaw, zero rates, hold altitude, climb-rate mode again.
                     self._angle_timed_out = True
-                    self._angle_q = level_quat(yaw_ned_of(self.phys.q_ned_frd))
+                    self._angle_q = level_quat(yaw_ned_of(self.nav.q_ned_frd))
                     self._angle_rates, self._angle_value = ZERO3, 0.0
                     self._angle_use_thrust = False
-                    self._z_target = self.phys.pos_ned_m[2]
+                    self._z_target = self.nav.pos_ned_m[2]
                     self.guidance.reset()
                     self.veh.record("guided", "attitude target timeout: level and hold")
             elif self.guided_sub == "takeoff" and self._task == "takeoff" and self.takeoff_reached(self._takeoff_alt_m):

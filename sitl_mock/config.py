@@ -25,6 +25,7 @@ from offboard.conf import CONFIG_DIR, ConfigError, Layers, bounds, build, read_y
 from offboard.mavlink.signing import SigningConfig
 from offboard.vehicle import VehicleParams, vehicle_file
 from sitl_mock.disturbances import DisturbanceSpec
+from sitl_mock.estimator import EstimatorConfig
 from sitl_mock.position_control import PositionControlConfig
 
 Vec3 = tuple[float, float, float]
@@ -307,6 +308,8 @@ class MockConfig:
     faults: FaultsConfig
     #: The mock autopilot's own position / attitude control (Hold, Land, Takeoff, failsafes).
     position_control: PositionControlConfig
+    #: What the autopilot reports and flies on (:mod:`sitl_mock.estimator`): truth or an EKF-like estimate.
+    estimator: EstimatorConfig
     record: RecordConfig
     plant: VehicleParams
     #: The personality's own section; only the active personality's file is loaded.

@@ -2,7 +2,8 @@
 
 :class:`Guidance` drives the mock's own PX4-like position and attitude control
 (:mod:`sitl_mock.position_control`, gains and limits from ``position_control`` in
-``config/mock/*.yaml``) on the physics' true state, in NED/FRD throughout. It runs at
+``config/mock/*.yaml``) on the autopilot's estimate (:mod:`sitl_mock.estimator`; the physics' truth when
+ideal), in NED/FRD throughout. It runs at
 ``position_control.rate_hz`` of simulated time and its output is held in between (PX4 runs the
 position loop at the estimator rate, the rate loop at 1 kHz).
 

@@ -20,6 +20,7 @@ from typing import Any, Protocol, TypeVar
 
 from offboard.mavlink.connection import MavConnection
 from sitl_mock.config import MockConfig
+from sitl_mock.estimator import Estimator
 from sitl_mock.multirotor import Multirotor
 from sitl_mock.telemetry import StreamTable
 
@@ -64,6 +65,8 @@ class VehiclePort(Protocol):
 
     config: MockConfig
     physics: Multirotor
+    #: What the autopilot believes (telemetry and its own control read ``estimator.output``).
+    estimator: Estimator
     #: Tallies the personality keeps (refused setpoints, ACK results …).
     stats: Counters
     dt_us: int

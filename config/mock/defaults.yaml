@@ -49,5 +49,10 @@ position_control:                # the mock autopilot's own position/attitude co
                                  # Hold / Land / Takeoff / failsafes; gains per personality in px4.yaml, ardupilot.yaml
   rate_hz: 250.0                 # runs at 250 Hz simulated (PX4 mc_pos_control follows the EKF, ~100-250 Hz)
   arrive_radius_m: 0.15          # a takeoff / return leg is done within this distance
+estimator:                       # what telemetry reports and the autopilot flies on (sitl_mock/estimator.py)
+  model: ekf                     # ekf: truth through the error model below | ideal: exact truth
+  seed: 1                        # seed of the error processes (lockstep runs stay identical)
+  # position_rate_hz, attitude_rate_hz, delay_s, position_ned_m, velocity_ned_m_s, attitude_rad and
+  # gyro_noise_rad_s: each personality file gives the error model fitted to its real SITL.
 record:                          # sitl-mock --record FILE.mcap (sitl_mock/recording.py); simulated clock
   truth_rate_hz: 50.0            # ground truth (/truth/state, /vehicle/pose, /tf, /truth/disturbance); 0: none

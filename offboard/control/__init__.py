@@ -14,13 +14,14 @@ from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     from offboard.control.config import CHANNELS, ControllerConfig
-    from offboard.control.factory import make_controller
+    from offboard.control.factory import make_controller, make_velocity_filter
     from offboard.control.types import ControlOutput, ControlSignals, Reference, VehicleState
 
 __all__ = ["CHANNELS", "ControlOutput", "ControlSignals", "ControllerConfig", "Reference",
-           "VehicleState", "make_controller"]
+           "VehicleState", "make_controller", "make_velocity_filter"]
 
 _HOME = {"CHANNELS": "config", "ControllerConfig": "config", "make_controller": "factory",
+         "make_velocity_filter": "factory",
          "ControlOutput": "types", "ControlSignals": "types", "Reference": "types", "VehicleState": "types"}
 
 

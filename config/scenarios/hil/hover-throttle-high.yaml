@@ -7,6 +7,7 @@ description: Paper hover point, calm air, controller model hover_throttle 0.625 
 mission: paper-hover
 mock:
   vehicle: quad-x                # the paper's quadrotor as a PX4 quad-X (not the personality's default SITL airframe)
+  estimator: {model: ideal}        # the law judged on exact truth (the calibrated estimate: sitl_mock/estimator.py)
 offboard:
   controller:
     thrust_model: hover

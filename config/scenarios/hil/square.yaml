@@ -12,6 +12,7 @@ mission:
   land_at_end: true
 mock:
   vehicle: quad-x                # the paper's quadrotor as a PX4 quad-X (not the personality's default SITL airframe)
+  estimator: {model: ideal}        # the law judged on exact truth (the calibrated estimate: sitl_mock/estimator.py)
 criteria:
   mission_complete: {equals: true, why: "every corner reached within its 10 cm acceptance and held"}
   segments_completed: {min: 5, why: "all five waypoints"}

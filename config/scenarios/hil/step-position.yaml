@@ -9,6 +9,7 @@ mission:
   land_at_end: true
 mock:
   vehicle: quad-x                # the paper's quadrotor as a PX4 quad-X (not the personality's default SITL airframe)
+  estimator: {model: ideal}        # the law judged on exact truth (the calibrated estimate: sitl_mock/estimator.py)
 criteria:
   mission_complete: {equals: true, why: "both points reached within 5 cm and held"}
   segments.1.settle_time_s: {max: 10.0, why: "prefilter omega_n 1.5 rad/s settles a 5 m step to 1 % (5 cm) in ~4.4 s; 10 s leaves room for the cascade"}

@@ -4,6 +4,7 @@ description: Vertical take-off, hover 3 m above the start (mission hover-3m), la
 mission: hover-3m
 mock:
   vehicle: quad-x                # the paper's quadrotor as a PX4 quad-X (not the personality's default SITL airframe)
+  estimator: {model: ideal}        # the law judged on exact truth (the calibrated estimate: sitl_mock/estimator.py)
 criteria:
   mission_complete: {equals: true, why: "the hover point was reached and held for its 15 s"}
   hover_settle_worst_s: {max: 15.0, why: "the daemon issue's settle bound (5 cm), counted from the segment start"}

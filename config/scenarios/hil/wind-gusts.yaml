@@ -11,6 +11,7 @@ mission:
   land_at_end: true
 mock:
   vehicle: quad-x                # the paper's quadrotor as a PX4 quad-X (not the personality's default SITL airframe)
+  estimator: {model: ideal}        # the law judged on exact truth (the calibrated estimate: sitl_mock/estimator.py)
   wind_ned_m_s: [4.0, 3.0, 0.0]
   disturbance:
     - {kind: gust, channels: [x], value: 2.0, t_s: 30.0, duration_s: 3.0}
