@@ -178,9 +178,15 @@ def fidelity_main(argv: Sequence[str]) -> int:
     print(table.format())
     for note in notes:
         print(f"note: {note}")
+    for row in table.rows:
+        if row.known is not None:
+            print(f"{'known' if not row.within else 'FIXED (remove from KNOWN_DEVIATIONS)'}: {row.recording} "
+                  f"{row.observable}: {row.known}")
+    within = sum(r.within for r in table.rows)
+    known = sum(r.known is not None and not r.within for r in table.rows)
     failed = sum(not r.passed for r in table.rows)
-    print(f"sitl-mock fidelity: {len(table.rows) - failed}/{len(table.rows)} rows within tolerance "
-          "(why each tolerance: docs/mock-fidelity.md)")
+    print(f"sitl-mock fidelity: {within}/{len(table.rows)} rows within tolerance, {known} known deviations, "
+          f"{failed} failed (why each tolerance: docs/mock-fidelity.md)")
     return 0 if failed == 0 else 1
 
 

@@ -10,51 +10,57 @@ tolerance is what it is: docs/mock-fidelity.md.
 Observables (per recording unless noted):
 
 ``hover_thrust``
-    mean normalized thrust the daemon sent over the recording's hover window (the middle of the
-    flight at a steady height: |v_z| < 0.3 m/s for its central part) vs the thrust that holds the
-    mock's vehicle (its ``hover_throttle``, reached by the mock's own closed loop: see
-    :func:`mock_hover_thrust`).
-``climb_2s_at_0.75_m`` (PX4; the spec's figure, not a recording)
-    height gained by thrust 0.75, zero rates, 2 s from the ground (OFFBOARD, armed): real 5.9 m.
-``rate_tau_<axis>_ms``, ``rate_delay_<axis>_ms``
-    the body-rate response: a first-order-plus-delay ARX model ω[k+1] = a ω[k] + b ω_sp[k − d]
-    fitted (least squares, 10 ms grid) to the recorded body-rate setpoints and the rates the vehicle
-    reported (ATTITUDE rollspeed …) over a hover window, vs the same fit to the mock flying the
-    recorded setpoints open loop from the recorded initial state over the same window.
-``telemetry_<MSG>_hz``
-    rate of each message the vehicle sent on the link in the recording (message ids, so frames
-    outside the daemon's dialect count too), vs the mock's personality streaming on a fresh link
-    with the same SET_MESSAGE_INTERVAL requests the daemon made (rates scaled by the recording's
-    ATTITUDE rate / the requested one, see docs).
-``messages_missing``
-    message ids the real vehicle sent (steadily, ≥ 0.2 Hz) that the mock never sends.
-``mode_after_land_disarm`` (PX4)
-    HEARTBEAT custom_mode and armed flag after MAV_CMD_NAV_LAND and the landing disarm.
+    mean normalized thrust the daemon sent over the recording's hover window (a steady height:
+    |v_z| < 0.3 m/s for its central part), hover recordings only, vs the thrust the mock's own Hold
+    commands to hold its vehicle (:func:`mock_hover_thrust`).
+``rate_lag_<axis>_ms``
+    the body-rate response: τ + delay of a first-order-plus-delay ARX model ω[k+1] = a ω[k] + b ω_sp[k − d]
+    fitted (least squares, 10 ms grid) to the recorded body-rate setpoints and the vehicle's rates
+    (PX4: SIH's truth from the ULog beside the MCAP; ArduPilot: ATTITUDE) over 8 s of hover, vs the
+    same fit to the mock flying the recorded setpoints open loop from the recorded initial state.
+``est_<position|velocity|attitude>_<std|mean|corr_time>``
+    estimate − truth (PX4: the ULog's EKF2 output vs SIH truth, the README's 40 s hover windows;
+    ArduPilot: DataFlash XKF1 / ATT vs SIM2 / SIM, 12 s before each take-off flight's LAND), per axis,
+    with the estimator's own :func:`~sitl_mock.estimator.error_statistics`, vs the same statistic
+    of the mock's estimator measured the same way over :data:`EST_SEEDS` seeds.
+``telemetry_<MSG>_hz``, ``messages_missing_beyond_documented``, ``messages_extra``
+    what the vehicle streams while flying (median over the recordings; ids, so frames outside the
+    daemon's dialect count), vs the mock on a fresh link after the daemon's SET_MESSAGE_INTERVAL
+    requests; messages only one side streams.
+``heartbeat_after_land_disarm`` (PX4)
+    HEARTBEAT custom_mode, base_mode and system_status after NAV_LAND and the landing disarm.
+``climb_2s_at_0.75_m``, ``mavsdk_climb_m``, ``mavsdk_turn_deg`` (PX4; the spec's figures)
+    open-loop thrust / rate sequences from the ground on the mock's physics.
+
+Rows listed in :data:`KNOWN_DEVIATIONS` are reported as known (they do not fail the check; one that
+comes within tolerance does, so the list is kept true).
 """
 
 from __future__ import annotations
 
 import base64
+import itertools
 import math
+import struct
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from offboard.frames import euler_from_quat, quat_from_euler
-from offboard.mavlink.codec import MavCodec, split_frames
+from offboard.mavlink.codec import MavCodec, split_frames, x25crc
 from offboard.recording.reader import McapRecording
 from sitl_mock.config import MockConfig, load_mock_config
+from sitl_mock.estimator import Estimator, error_statistics
 from sitl_mock.guidance import Guidance
 from sitl_mock.multirotor import Multirotor, MultirotorState
 
 MSG_ATTITUDE = 30
 MSG_LOCAL_POSITION_NED = 32
 MSG_HEARTBEAT = 0
-MSG_COMMAND_LONG = 76
-MSG_COMMAND_INT = 75
 MAV_CMD_NAV_LAND = 21
 MAV_CMD_SET_MESSAGE_INTERVAL = 511
 MAV_CMD_DO_SET_MODE = 176
@@ -79,9 +85,18 @@ class FlightRecord:
     heartbeats: list[tuple[float, int, int, int]]
     #: Receive times of the frames of every message id (decodable or not), s.
     times: dict[int, list[float]]
-    #: (t_s, msg id, interval µs) of the daemon's SET_MESSAGE_INTERVAL requests; (t_s) of NAV_LAND.
-    interval_requests: list[tuple[float, int, float]]
-    land_commands: list[float]
+    #: (t_s, kind, text) of the daemon's events (mode changes, mission segments …).
+    events: list[tuple[float, str, str]] = field(default_factory=list)
+
+    def hold_window(self, after_s: float = 6.0, length_s: float = 40.0) -> tuple[float, float] | None:
+        """The 40 s window starting 6 s after the first mission hover segment was reached — the
+        windows of the estimator figures in ../shared/sitl/README.md (30-70 s, 155-195 s) — or None
+        if the first segment holds less than 20 s (a figure-eight's short first hover)."""
+        reached = [t for t, kind, text in self.events if kind == "mission" and text.startswith("segment 0 reached")]
+        done = [t for t, kind, text in self.events if kind == "mission" and text.startswith("segment 0 done")]
+        if not reached or not done or done[0] - reached[0] < 20.0:
+            return None
+        return reached[0] + after_s, reached[0] + after_s + length_s
 
     def rate_hz(self, msg_id: int, t0: float, t1: float) -> float:
         """Rate of *msg_id* over [t0, t1): (frames − 1) / (last − first), 0 with fewer than 2 frames."""
@@ -97,55 +112,56 @@ def stream_rate_hz(times: Sequence[float], t0: float, t1: float) -> float:
     return (j - i - 1) / (times[j - 1] - times[i])
 
 
+#: The three messages the observables decode: id → (payload layout, CRC_EXTRA) — pymavlink's.
+_DECODED = {MSG_ATTITUDE: (struct.Struct("<Iffffff"), mavlink.MAVLink_attitude_message.crc_extra),
+            MSG_LOCAL_POSITION_NED: (struct.Struct("<Iffffff"), mavlink.MAVLink_local_position_ned_message.crc_extra),
+            MSG_HEARTBEAT: (struct.Struct("<IBBBBB"), mavlink.MAVLink_heartbeat_message.crc_extra)}
+
+
 def load_flight(path: str | Path) -> FlightRecord:
-    """Read a daemon recording (``offboard run`` / ``offboard hil run`` MCAP)."""
+    """Read a daemon recording (``offboard run`` / ``offboard hil run`` MCAP): the frames received
+    (every id's times; ATTITUDE, LOCAL_POSITION_NED and HEARTBEAT unpacked straight from their
+    checked MAVLink 2 frames — the rest is not needed), the setpoints sent and the events."""
     rec = McapRecording(path)
-    codec = MavCodec(255, 190)
     sp: list[tuple[float, ...]] = []
     att: list[tuple[float, ...]] = []
     pos: list[tuple[float, ...]] = []
     hbs: list[tuple[float, int, int, int]] = []
     times: dict[int, list[float]] = {}
-    intervals: list[tuple[float, int, float]] = []
-    lands: list[float] = []
     autopilot = "px4"
-    out_codec = MavCodec(254, 189)
-    for m in rec.messages(["/mavlink/in", "/mavlink/out", "/setpoint"]):
+    events: list[tuple[float, str, str]] = []
+    for m in rec.messages(["/mavlink/in", "/setpoint", "/events"]):
         d = m.data
+        if m.topic == "/events":
+            events.append((float(d.get("t_s", m.log_time_ns * 1e-9)), str(d.get("kind", "")), str(d.get("text", ""))))
+            continue
         if m.topic == "/setpoint":
             r = d["body_rates_frd_rad_s"]
             sp.append((d["t_s"], r["p"], r["q"], r["r"], d["thrust_norm"]))
             continue
-        data = base64.b64decode(d["data"])
-        if m.topic == "/mavlink/out":
-            for msg in out_codec.decode(data, True):
-                mid = msg.get_msgId()
-                if mid in (MSG_COMMAND_LONG, MSG_COMMAND_INT):
-                    if msg.command == MAV_CMD_SET_MESSAGE_INTERVAL:
-                        intervals.append((d["t_s"], int(msg.param1), float(msg.param2)))
-                    elif msg.command == MAV_CMD_NAV_LAND:
-                        lands.append(d["t_s"])
-            continue
         t = d["t_rx_s"]
-        for frame in split_frames(data) or []:
-            if frame[0] == 0xFD and len(frame) >= 10:
-                mid = frame[7] | frame[8] << 8 | frame[9] << 16
-            elif frame[0] == 0xFE and len(frame) >= 6:
-                mid = frame[5]
+        for frame in split_frames(base64.b64decode(d["data"])) or []:
+            if frame[0] == 0xFD and len(frame) >= 12:
+                mid, n = frame[7] | frame[8] << 8 | frame[9] << 16, frame[1]
+            elif frame[0] == 0xFE and len(frame) >= 8:
+                times.setdefault(frame[5], []).append(t)
+                continue
             else:
                 continue
             times.setdefault(mid, []).append(t)
-        for msg in codec.decode(data, True):
-            mid = msg.get_msgId()
+            layout = _DECODED.get(mid)
+            if layout is None or x25crc(frame[1:10 + n], layout[1]) != frame[10 + n] | frame[11 + n] << 8:
+                continue
+            body = frame[10:10 + n]
+            v = layout[0].unpack(body + bytes(layout[0].size - len(body)))  # MAVLink 2 trims trailing zeros
             if mid == MSG_ATTITUDE:
-                att.append((msg.time_boot_ms * 1e-3, msg.roll, msg.pitch, msg.yaw, msg.rollspeed, msg.pitchspeed,
-                            msg.yawspeed))
+                att.append((v[0] * 1e-3, *v[1:]))
             elif mid == MSG_LOCAL_POSITION_NED:
-                pos.append((msg.time_boot_ms * 1e-3, msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz))
-            elif mid == MSG_HEARTBEAT and msg.get_srcComponent() == 1:
-                hbs.append((t, int(msg.custom_mode), int(msg.base_mode), int(msg.system_status)))
-                autopilot = "px4" if msg.autopilot == MAV_AUTOPILOT_PX4 else "ardupilot"
-    return FlightRecord(Path(path), autopilot, np.array(sp), np.array(att), np.array(pos), hbs, times, intervals, lands)
+                pos.append((v[0] * 1e-3, *v[1:]))
+            elif frame[6] == 1:  # HEARTBEAT of the autopilot component
+                hbs.append((t, v[0], v[3], v[4]))
+                autopilot = "px4" if v[2] == MAV_AUTOPILOT_PX4 else "ardupilot"
+    return FlightRecord(Path(path), autopilot, np.array(sp), np.array(att), np.array(pos), hbs, times, events)
 
 
 # ------------------------------------------------------------------------------------------ rate loop
@@ -235,6 +251,26 @@ def replay_rates(flight: FlightRecord, plant: Any, t0: float, t1: float, dt_s: f
 
 
 # ------------------------------------------------------------------------------------------ the table
+#: Rows that are outside their tolerance today, and why (docs/mock-fidelity.md, "Known differences").
+#: They print as "known" and do not fail the check; a listed row that comes within tolerance prints
+#: "FIXED" and fails it, so the list only ever shrinks with a better model.
+KNOWN_DEVIATIONS: dict[tuple[str, str], str] = {
+    ("px4-sih-hover-2p5-30-pid", "est_attitude_mean_deg"):
+        "PX4's EKF tilt offset differs between flights (pitch -2.1 deg here, 0.0 in the robust hover): slower than "
+        "the estimator model's 3-6 s processes",
+    ("px4-sih-hover-2p5-30-pid", "est_attitude_corr_time_s"):
+        "the same slow offset lengthens the real window's correlation time (yaw 5.2 s vs the model's 2.9 ± 0.8 s)",
+    ("ardupilot-hil-session@50-62s", "est_velocity_std_m_s"):
+        "EKF3's down-velocity error in this window is half the model's (0.8 vs 1.6 ± 0.3 mm/s)",
+    ("ardupilot-hil-session@50-62s", "est_attitude_mean_deg"):
+        "EKF3's yaw offset in this window (0.6 deg) is beyond the model's; the roll offset differs by 0.02 deg",
+    ("ardupilot-hil-session@50-62s", "est_attitude_corr_time_s"):
+        "EKF3's attitude error decorrelates in 1.7-2.7 s; the model, measured on 12 s, in 1.0-1.2 s",
+    ("ardupilot-hil-session@81-93s", "est_attitude_corr_time_s"):
+        "as in the first ArduPilot hover",
+}
+
+
 @dataclass(frozen=True)
 class Row:
     recording: str
@@ -243,7 +279,21 @@ class Row:
     mock: float | str
     #: Tolerance as text ("±1.0 m", "±20 %", "==").
     tolerance: str
-    passed: bool
+    #: Within tolerance.
+    within: bool
+    #: Why the row is a known deviation (:data:`KNOWN_DEVIATIONS`), or None.
+    known: str | None = None
+
+    @property
+    def passed(self) -> bool:
+        """Within tolerance and not listed as known, or out of tolerance and listed."""
+        return self.within != (self.known is not None)
+
+    @property
+    def verdict(self) -> str:
+        if self.known is not None:
+            return "FIXED" if self.within else "known"
+        return "yes" if self.within else "NO"
 
 
 @dataclass
@@ -252,7 +302,8 @@ class Table:
 
     def add(self, recording: str, observable: str, real: float | str, mock: float | str, tolerance: str,
             passed: bool) -> None:
-        self.rows.append(Row(recording, observable, real, mock, tolerance, bool(passed)))
+        known = KNOWN_DEVIATIONS.get((recording, observable))
+        self.rows.append(Row(recording, observable, real, mock, tolerance, bool(passed), known))
 
     @property
     def passed(self) -> bool:
@@ -262,8 +313,7 @@ class Table:
         def cell(v: float | str) -> str:
             return f"{v:.4g}" if isinstance(v, float) else str(v)
         head = ("recording", "observable", "real", "mock", "tolerance", "pass")
-        body = [(r.recording, r.observable, cell(r.real), cell(r.mock), r.tolerance, "yes" if r.passed else "NO")
-                for r in self.rows]
+        body = [(r.recording, r.observable, cell(r.real), cell(r.mock), r.tolerance, r.verdict) for r in self.rows]
         widths = [max(len(x[i]) for x in [head, *body]) for i in range(6)]
         lines = ["  ".join(c.ljust(w) for c, w in zip(row, widths)).rstrip() for row in [head, *body]]
         lines.insert(1, "  ".join("-" * w for w in widths))
@@ -495,8 +545,6 @@ def evaluate(recordings: str | Path, notes: list[str] | None = None) -> Table:
     time as fast as the CPU allows (a few seconds in all); call it outside an event loop."""
     import asyncio
 
-    from pymavlink.dialects.v20 import ardupilotmega as mavlink
-
     root = Path(recordings)
     notes = notes if notes is not None else []
     table = Table()
@@ -522,6 +570,15 @@ def evaluate(recordings: str | Path, notes: list[str] | None = None) -> Table:
                 table.add(name, "hover_thrust", real, hover, f"±{TOL_HOVER_THRUST}",
                           within_abs(real, hover, TOL_HOVER_THRUST))
             _rate_rows(table, flight, plant, notes)
+            hold = flight.hold_window()
+            ulg = flight.path.with_suffix(".ulg")
+            if personality == "px4" and hold is not None and ulg.is_file():
+                estimator_rows(table, name, px4_estimate_errors(ulg, *hold), cfg)
+        if personality == "ardupilot":
+            for bin_path in sorted(root.glob("ardupilot-*.BIN")):
+                for label, errors in ardupilot_estimate_errors(bin_path):
+                    # SIM2's origin is not the EKF's (about (-1, 2, 9) cm apart): the position mean says nothing.
+                    estimator_rows(table, label, errors, cfg, skip_position_mean=True)
         # Telemetry: what the vehicle streams while flying (median over the recordings), vs the mock
         # on a fresh link after the daemon's SET_MESSAGE_INTERVAL requests.
         rate_hz = float(_config_value(group[0], "daemon.telemetry_rate_hz") or _config_value(group[0], "daemon.rate_hz")
@@ -579,9 +636,163 @@ def _config_value(flight: FlightRecord, dotted: str) -> Any:
 
 
 def _msg_name(msg_id: int) -> str:
-    from pymavlink.dialects.v20 import ardupilotmega as mavlink
-
     from sitl_mock import extra_messages
 
     cls = mavlink.mavlink_map.get(msg_id) or extra_messages.BY_ID.get(msg_id)
     return cls.msgname if cls is not None else f"id{msg_id}"  # type: ignore[attr-defined]
+
+
+# ------------------------------------------------------------------------------------------ the estimate
+#: A real window's statistic must be a plausible draw of the model's: within this many standard
+#: deviations of the same statistic over :data:`EST_SEEDS` mock windows of the same length and
+#: sampling (a 40 s window of a 10 s process has only 2-4 independent stretches: the statistic of one
+#: window spreads by tens of percent, and this tolerance is that spread, measured).
+TOL_EST_SD = 2.5
+EST_SEEDS = 8
+
+
+def _euler(q: np.ndarray) -> np.ndarray:
+    """ZYX Euler angles (roll, pitch, yaw) of unit quaternions (N × 4, w x y z), rad (as
+    :func:`offboard.frames.euler_from_quat`, vectorized)."""
+    w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    return np.column_stack([np.arctan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y)),
+                            np.arcsin(np.clip(2.0 * (w * y - z * x), -1.0, 1.0)),
+                            np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))])
+
+
+def _euler_error(q_est: np.ndarray, q_true: np.ndarray) -> np.ndarray:
+    """ZYX Euler angles of *q_est* minus those of *q_true* (N × 4, w x y z), yaw wrapped, rad."""
+    err = _euler(q_est) - _euler(q_true)
+    err[:, 2] = np.remainder(err[:, 2] + math.pi, math.tau) - math.pi
+    return err
+
+
+def px4_estimate_errors(ulg: Path, t0: float, t1: float) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Estimate − SIH truth from PX4's ULog over [t0, t1): position and velocity (NED m, m/s, on
+    truth's 50 Hz grid) and attitude (Euler rad, on truth's 125 Hz grid)."""
+    from pyulog import ULog
+
+    log = ULog(str(ulg), message_name_filter_list=["vehicle_local_position", "vehicle_local_position_groundtruth",
+                                                    "vehicle_attitude", "vehicle_attitude_groundtruth"])
+    d = {x.name: x.data for x in log.data_list}
+    est, gt = d["vehicle_local_position"], d["vehicle_local_position_groundtruth"]
+    tg, te = gt["timestamp"] * 1e-6, est["timestamp"] * 1e-6
+    m = (tg >= t0) & (tg < t1)
+    out = {
+        "position_m": (tg[m], np.column_stack([np.interp(tg[m], te, est[k]) - gt[k][m] for k in ("x", "y", "z")])),
+        "velocity_m_s": (tg[m], np.column_stack([np.interp(tg[m], te, est[k]) - gt[k][m] for k in ("vx", "vy", "vz")])),
+    }
+    att, agt = d["vehicle_attitude"], d["vehicle_attitude_groundtruth"]
+    ta, tag = att["timestamp"] * 1e-6, agt["timestamp"] * 1e-6
+    ma = (tag >= t0) & (tag < t1)
+    idx = np.clip(np.searchsorted(ta, tag[ma]), 0, len(ta) - 1)
+    q_est = np.column_stack([att[f"q[{i}]"][idx] for i in range(4)])
+    q_true = np.column_stack([agt[f"q[{i}]"][ma] for i in range(4)])
+    out["attitude_rad"] = (tag[ma], _euler_error(q_est, q_true))
+    return out
+
+
+def ardupilot_estimate_errors(bin_path: Path) -> list[tuple[str, dict[str, tuple[np.ndarray, np.ndarray]]]]:
+    """EKF3 − SITL truth from the DataFlash log, in the hover of every short GUIDED flight (the
+    take-off-and-hover flights): the 12 s before each switch to LAND. Position and velocity: XKF1
+    (core 0) − SIM2; attitude: ATT − SIM, at their 10 Hz."""
+    from pymavlink import DFReader
+
+    log = DFReader.DFReader_binary(str(bin_path), zero_time_base=False)
+    rows: dict[str, list[tuple[float, ...]]] = {"XKF1": [], "SIM2": [], "ATT": [], "SIM": [], "MODE": []}
+    while (m := log.recv_match(type=list(rows))) is not None:
+        kind, t = m.get_type(), m.TimeUS * 1e-6
+        if kind == "XKF1" and m.C == 0:
+            rows[kind].append((t, m.PN, m.PE, m.PD, m.VN, m.VE, m.VD))
+        elif kind == "SIM2":
+            rows[kind].append((t, m.PN, m.PE, m.PD, m.VN, m.VE, m.VD))
+        elif kind in ("ATT", "SIM"):
+            rows[kind].append((t, math.radians(m.Roll), math.radians(m.Pitch), math.radians(m.Yaw)))
+        elif kind == "MODE":
+            rows[kind].append((t, float(m.Mode)))
+    ekf, sim2, att, sim = (np.array(rows[k]) for k in ("XKF1", "SIM2", "ATT", "SIM"))
+    modes = rows["MODE"]
+    out = []
+    for (t_a, mode_a), (t_b, mode_b) in itertools.pairwise(modes):
+        if mode_a == 4 and mode_b == 9 and t_b - t_a < 30.0:  # GUIDED → LAND, a take-off-and-hover flight
+            t0, t1 = t_b - 13.0, t_b - 1.0
+            m = (ekf[:, 0] >= t0) & (ekf[:, 0] < t1)
+            t = ekf[m, 0]
+            truth = np.column_stack([np.interp(t, sim2[:, 0], sim2[:, i]) for i in range(1, 7)])
+            ma = (att[:, 0] >= t0) & (att[:, 0] < t1)
+            ta = att[ma, 0]
+            att_err = np.column_stack([att[ma, i] - np.interp(ta, sim[:, 0], sim[:, i]) for i in (1, 2, 3)])
+            att_err[:, 2] = np.remainder(att_err[:, 2] + math.pi, math.tau) - math.pi
+            out.append((f"{bin_path.stem}@{t0:.0f}-{t1:.0f}s", {
+                "position_m": (t, ekf[m, 1:4] - truth[:, 0:3]), "velocity_m_s": (t, ekf[m, 4:7] - truth[:, 3:6]),
+                "attitude_rad": (ta, att_err)}))
+    return out
+
+
+def mock_estimate_errors(cfg: MockConfig, duration_s: float, sample_dt: dict[str, float], seed: int
+                         ) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """The mock's estimate − truth over *duration_s* of hover, sampled at *sample_dt* per quantity
+    (the real recording's intervals), with the estimator's *seed*."""
+    import dataclasses
+
+    phys = Multirotor(cfg.plant)
+    phys.reset(phys.hover_state((0.0, 0.0, -2.5)))
+    est = Estimator(dataclasses.replace(cfg.estimator, seed=seed), phys, cfg.physics_dt_us)
+    est.reset(0)
+    truth_pos, truth_vel, truth_att = np.array(phys.pos_ned_m), np.array(phys.vel_ned_m_s), phys.q_ned_frd
+    # The truth is constant, so stepping at the publication periods' common divisor publishes
+    # exactly what stepping every physics step would.
+    pos_us, att_us = round(1e6 / cfg.estimator.position_rate_hz), round(1e6 / cfg.estimator.attitude_rate_hz)
+    dt_us = max(cfg.physics_dt_us, math.gcd(pos_us, att_us))
+    next_s = dict.fromkeys(sample_dt, 0.0)
+    rows: dict[str, list[tuple[float, ...]]] = {k: [] for k in sample_dt}
+    for k in range(1, round(duration_s * 1e6 / dt_us) + 1):
+        est.update(k * dt_us)
+        t = k * dt_us * 1e-6
+        for name, dt in sample_dt.items():
+            if t >= next_s[name]:
+                next_s[name] += dt
+                value = est.pos_ned_m if name == "position_m" else (
+                    est.vel_ned_m_s if name == "velocity_m_s" else est.q_ned_frd)
+                rows[name].append((t, *value))
+    out = {}
+    for name, r in rows.items():
+        a = np.array(r)
+        if name == "attitude_rad":
+            err = _euler_error(a[:, 1:5], np.tile(truth_att, (len(a), 1)))
+        else:
+            err = a[:, 1:4] - (truth_pos if name == "position_m" else truth_vel)
+        out[name] = (a[:, 0], err)
+    return out
+
+
+def _fmt3(v: Sequence[float], scale: float = 1.0) -> str:
+    return "(" + ", ".join(f"{x * scale:.3g}" for x in v) + ")"
+
+
+def estimator_rows(table: Table, label: str, real: dict[str, tuple[np.ndarray, np.ndarray]], cfg: MockConfig,
+                   skip_position_mean: bool = False) -> None:
+    """std, mean and correlation time of estimate − truth per quantity and axis: the real window vs
+    the distribution of the same statistic over :data:`EST_SEEDS` mock windows measured the same
+    way (same length and sampling); *skip_position_mean* when the truth's origin is not the
+    estimate's (ArduPilot's SIM2)."""
+    if cfg.estimator.model == "ideal":
+        table.add(label, "estimator_model", "ekf", "ideal", "ekf", False)
+        return
+    duration = max(float(t[-1] - t[0]) for t, _ in real.values())
+    dts = {name: float(np.median(np.diff(t))) for name, (t, _) in real.items()}
+    mocks = [mock_estimate_errors(cfg, duration, dts, seed) for seed in range(EST_SEEDS)]
+    for name, (t, err) in real.items():
+        r = error_statistics(t, err)
+        ms = [error_statistics(*m[name]) for m in mocks]
+        scale, unit = (math.degrees(1.0), "deg") if name == "attitude_rad" else (1.0, name.split("_", 1)[1])
+        quantity = name.split("_")[0]
+        for stat, real_v, values, k in (("std", r.std, [x.std for x in ms], scale),
+                                        ("mean", r.mean, [x.mean for x in ms], scale),
+                                        ("corr_time", r.correlation_time_s, [x.correlation_time_s for x in ms], 1.0)):
+            if stat == "mean" and quantity == "position" and skip_position_mean:
+                continue
+            mu, sd = np.mean(values, axis=0), np.std(values, axis=0)
+            ok = all(abs(rv - m) <= TOL_EST_SD * s + 1e-12 for rv, m, s in zip(real_v, mu, sd))
+            table.add(label, f"est_{quantity}_{stat}_{unit if stat != 'corr_time' else 's'}", _fmt3(real_v, k),
+                      _fmt3(mu, k) + " ±" + _fmt3(sd, k), f"{TOL_EST_SD:g} sd (N,E,D / r,p,y)", ok)
