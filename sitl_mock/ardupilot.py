@@ -6,9 +6,10 @@ Sources (ArduPilot): ``ArduCopter/GCS_MAVLink_Copter.cpp`` (``handle_message_set
 ARM_DISARM, SET_MESSAGE_INTERVAL, REQUEST_DATA_STREAM), ``libraries/GCS_MAVLink/GCS_Param.cpp``; and
 the behaviour of a real ArduCopter 4.7.0-dev SITL (``/work/shared/spec/autopilot-mavlink.md``):
 
-* HEARTBEAT: autopilot ARDUPILOTMEGA (3), custom_mode = mode number, base_mode = 0x51 (+0x08 while
-  the horizontal position controller runs, +0x80 armed); system_status STANDBY on the ground, ACTIVE
-  in the air; boots in STABILIZE;
+* HEARTBEAT: autopilot ARDUPILOTMEGA (3), custom_mode = mode number, base_mode = 0x51 (+0x08 in the
+  modes that run the horizontal position controller, armed or not — GUIDED without attitude targets,
+  LAND, LOITER …; +0x80 armed); system_status STANDBY on the ground, ACTIVE in the air; boots in
+  STABILIZE;
 * a fresh link gets only HEARTBEAT and TIMESYNC until streams are requested (SET_MESSAGE_INTERVAL,
   per link, ACCEPTED / FAILED; REQUEST_DATA_STREAM by stream group, no ACK);
 * LOCAL_POSITION_NED / GLOBAL_POSITION_INT / HOME_POSITION exist only once the "EKF" is ready
@@ -139,8 +140,9 @@ class ArduPilot(Autopilot):
         return self.mode
 
     def _pos_control_active(self) -> bool:
-        if not self.armed or self.phys.landed:
-            return False
+        """``pos_control->is_active_xy()``: the modes that run the horizontal position controller,
+        armed or not, in the air or on the ground (observed: GUIDED and LAND disarmed 0x59, GUIDED
+        armed 0xd9 until attitude targets arrive, then 0xd1)."""
         if self.mode in _GUIDED:
             return self.guided_sub != "angle"
         return self.mode in ("LOITER", "RTL", "BRAKE", "POSHOLD", "LAND")

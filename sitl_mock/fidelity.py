@@ -430,9 +430,10 @@ async def mock_stream_rates(personality: str, requests: Sequence[tuple[int, floa
     return {mid: stream_rate_hz(ts, t0, ready + duration_s) for mid, ts in times.items()}
 
 
-async def mock_land_disarm_heartbeat(personality: str = "px4") -> tuple[int, int, int]:
-    """(custom_mode, base_mode, system_status) of the mock's last HEARTBEAT after: setpoint stream,
-    OFFBOARD, arm, 2 s climb at 0.6, MAV_CMD_NAV_LAND, the landing disarm and 2 s more."""
+async def mock_land_disarm_heartbeats(personality: str = "px4") -> list[tuple[int, int, int]]:
+    """(custom_mode, base_mode, system_status) of every HEARTBEAT the mock sent through the daemon's
+    sequence: setpoint stream, the offboard mode (PX4 OFFBOARD / ArduCopter GUIDED, once the EKF is
+    ready), arm, 2 s climb at 0.6, MAV_CMD_NAV_LAND, the landing disarm and 2 s more."""
     from sitl_mock.testing import GCS_COMPID, GCS_SYSID, free_port
     from sitl_mock.vehicle import MockVehicle
 
@@ -441,13 +442,14 @@ async def mock_land_disarm_heartbeat(personality: str = "px4") -> tuple[int, int
                                                                "tcp": None}, "time": {"speedup": 1e9}}, "fidelity")])
     codec = MavCodec(GCS_SYSID, GCS_COMPID)
     ids = (cfg.link.system_id, cfg.link.component_id)
-    last_hb: list[bytes] = []
+    heartbeats: list[tuple[int, int, int]] = []
 
     class HeartbeatTap(_Tap):
         def outbound_frame(self, t_s: float, data: bytes) -> None:
             for f in split_frames(data) or []:
                 if f[0] == 0xFD and f[7] == f[8] == f[9] == 0:
-                    last_hb[:] = [f[10:10 + f[1]]]
+                    p = f[10:10 + f[1]] + bytes(9 - f[1])
+                    heartbeats.append((int.from_bytes(p[0:4], "little"), p[6], p[7]))
 
     def command(cmd: int, *params: float) -> None:
         p = [*params, *[0.0] * (7 - len(params))]
@@ -460,10 +462,13 @@ async def mock_land_disarm_heartbeat(personality: str = "px4") -> tuple[int, int
     veh = MockVehicle(cfg, recorder=HeartbeatTap())  # type: ignore[arg-type]
     await veh.start()
     try:
-        for k in range(60):  # 3 s of setpoints at 20 Hz; OFFBOARD and arm after 1 s
-            setpoint(0.6 if k >= 20 else 0.0)
+        if cfg.ardupilot is not None and personality == "ardupilot":
+            await veh.clock.sleep_until(cfg.ardupilot.ekf_ready_s + 0.5)
+        for k in range(100):  # 5 s of setpoints at 20 Hz: the mode after 1 s, armed 1 s later (as the daemon)
+            setpoint(0.6 if k >= 40 else 0.0)
             if k == 20:
-                command(MAV_CMD_DO_SET_MODE, 1, 6)
+                command(MAV_CMD_DO_SET_MODE, 1, 6 if personality == "px4" else 4)
+            elif k == 40:
                 command(MAV_CMD_COMPONENT_ARM_DISARM, 1)
             await veh.clock.sleep(0.05)
         command(MAV_CMD_NAV_LAND, *[math.nan] * 7)
@@ -473,11 +478,28 @@ async def mock_land_disarm_heartbeat(personality: str = "px4") -> tuple[int, int
         await veh.clock.sleep(2.0)
     finally:
         await veh.stop()
-    if not last_hb:
+    if not heartbeats:
         raise RuntimeError("the mock sent no HEARTBEAT")
-    payload = last_hb[0] + bytes(9 - len(last_hb[0]))
-    custom = int.from_bytes(payload[0:4], "little")
-    return custom, payload[6], payload[7]
+    return heartbeats
+
+
+def mode_sequence(heartbeats: Sequence[tuple[int, int, int]], personality: str) -> list[tuple[str, bool]]:
+    """The distinct (mode, armed) states of a HEARTBEAT series, from its first offboard mode (PX4
+    OFFBOARD, ArduCopter GUIDED) on."""
+    if personality == "px4":
+        from sitl_mock.px4 import MODES, custom_mode_of
+
+        names, start = {custom_mode_of(name): name for name in MODES}, "OFFBOARD"
+    else:
+        from sitl_mock.ardupilot import MODE_NAMES
+
+        names, start = dict(MODE_NAMES), "GUIDED"
+    seq: list[tuple[str, bool]] = []
+    for custom, base, _ in heartbeats:
+        state = (names.get(custom, str(custom)), bool(base & 0x80))
+        if (seq or state[0] == start) and (not seq or seq[-1] != state):
+            seq.append(state)
+    return seq
 
 
 # ------------------------------------------------------------------------------------------ tolerances
@@ -607,12 +629,17 @@ def evaluate(recordings: str | Path, notes: list[str] | None = None) -> Table:
         extra = sorted(_msg_name(i) for i, hz in mock_rates.items() if hz >= MIN_STREAM_HZ and i not in streamed)
         table.add(f"{personality}-median-of-{len(group)}", "messages_extra", "none", ", ".join(extra) or "none",
                   "none", not extra)
+        mock_hbs = asyncio.run(mock_land_disarm_heartbeats(personality))
+        mock_seq = mode_sequence(mock_hbs, personality)
+        for f in group:
+            real_hbs = [hb[1:] for hb in f.heartbeats]
+            table.add(f.path.stem, "heartbeat_after_land_disarm", str(real_hbs[-1]), str(mock_hbs[-1]), "==",
+                      real_hbs[-1] == mock_hbs[-1])
+            real_seq = mode_sequence(real_hbs, personality)
+            table.add(f.path.stem, "mode_sequence", " → ".join(f"{m}{'*' if a else ''}" for m, a in real_seq),
+                      " → ".join(f"{m}{'*' if a else ''}" for m, a in mock_seq), "== (* armed)",
+                      real_seq == mock_seq)
         if personality == "px4":
-            real_hb = [f.heartbeats[-1][1:] for f in group if f.heartbeats]
-            mock_hb = asyncio.run(mock_land_disarm_heartbeat("px4"))
-            for f, hb in zip(group, real_hb):
-                table.add(f.path.stem, "heartbeat_after_land_disarm", str(hb), str(mock_hb),
-                          "==", tuple(hb) == mock_hb)
             climb, _ = open_loop(plant, [(2.0, 0.75, (0.0, 0.0, 0.0))])
             table.add("spec-real-px4-sih", "climb_2s_at_0.75_m", SPEC_PX4["climb_2s_at_0.75_m"], climb,
                       f"±{TOL_CLIMB_M} m", within_abs(SPEC_PX4["climb_2s_at_0.75_m"], climb, TOL_CLIMB_M))

@@ -101,7 +101,8 @@ async def test_position_only_after_ekf_and_arming_refused_until_then(apm) -> Non
     assert stamps and min(stamps) == 5000  # none before ekf_ready_s = 5 s; 5 Hz from then on
     assert await gcs.arm() == ACCEPTED
     hb = await gcs.recv("HEARTBEAT")
-    assert (hb.custom_mode, hb.base_mode, hb.system_status) == (GUIDED, 0xD1, 3)  # armed, on the ground
+    # Armed on the ground, GUIDED's position controller running (observed 0xd9 until attitude targets come).
+    assert (hb.custom_mode, hb.base_mode, hb.system_status) == (GUIDED, 0xD9, 3)
 
 
 async def test_attitude_target_ignored_outside_guided(apm) -> None:

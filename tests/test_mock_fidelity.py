@@ -47,7 +47,7 @@ def test_the_mock_matches_the_real_sitl_recordings(capsys: pytest.CaptureFixture
     assert {"hover_thrust", "rate_lag_roll_ms", "rate_lag_yaw_ms", "telemetry_ATTITUDE_hz",
             "telemetry_LINK_NODE_STATUS_hz", "telemetry_CURRENT_MODE_hz", "climb_2s_at_0.75_m", "mavsdk_turn_deg",
             "heartbeat_after_land_disarm", "est_position_std_m", "est_velocity_corr_time_s", "est_attitude_mean_deg",
-            "messages_extra"} <= observables
+            "messages_extra", "mode_sequence"} <= observables
     assert sum(1 for line in rows if line.split()[1] == "hover_thrust") == 4  # the four hover recordings
     assert code == 0, out  # every row within tolerance or a listed known deviation, none listed in error
     assert " NO" not in out and "FIXED" not in out
