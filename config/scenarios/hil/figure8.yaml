@@ -4,6 +4,7 @@ name: figure8
 description: Two laps of a 6 m x 3 m figure-eight at 2 m/s peak with analytic feed-forward, then land.
 mission: figure8
 mock:
+  vehicle: quad-x                # the paper's quadrotor as a PX4 quad-X (not the personality's default SITL airframe)
   estimator: {model: ideal}        # the law judged on exact truth (the calibrated estimate: sitl_mock/estimator.py)
 criteria:
   mission_complete: {equals: true, why: "both laps flown and the final hover held"}

@@ -8,6 +8,7 @@ mission:
     - {kind: hover, position_enu_m: [3.0, 4.0, 5.0], yaw_enu_rad: 1.5708, acceptance_m: 0.05, hold_s: 15.0}
   land_at_end: true
 mock:
+  vehicle: quad-x                # the paper's quadrotor as a PX4 quad-X (not the personality's default SITL airframe)
   estimator: {model: ideal}        # the law judged on exact truth (the calibrated estimate: sitl_mock/estimator.py)
 criteria:
   mission_complete: {equals: true, why: "both points reached within 5 cm and held"}
