@@ -211,3 +211,25 @@ def test_px4_velocity_error_model_matches_the_real_ekf(name: str, window: tuple[
         assert model_std[i] / real.std[i] == pytest.approx(1.0, abs=0.5), (i, model_std, real.std)
         assert model_tau[i] / real.correlation_time_s[i] == pytest.approx(1.0, abs=0.5)
         assert model_inc[i] / inc.std(axis=0)[i] == pytest.approx(1.0, abs=0.35), (i, model_inc, inc.std(axis=0))
+
+
+@pytest.mark.parametrize("name,window", [("px4-sih-hover-2p5-30-robust.ulg", (30.0, 70.0)),
+                                         ("px4-sih-hover-2p5-30-pid.ulg", (155.0, 195.0))])
+def test_px4_position_estimate_is_as_smooth_as_the_real_ekf(name: str, window: tuple[float, float]) -> None:
+    """What a law differentiates: the second differences of the published position (8 ms apart).
+    The real ones also hold the vehicle's own accelerations, so the model's may be smaller but not
+    larger: within [0.4, 1.2] × the real ones per axis (a bare Gauss-Markov error of the same σ and
+    τ would be 10-20× rougher)."""
+    pyulog = pytest.importorskip("pyulog")
+    path = SITL / name
+    if not path.exists():
+        pytest.skip(f"{path} not present (../shared/sitl is optional)")
+    est = next(d.data for d in pyulog.ULog(str(path), ["vehicle_local_position"]).data_list)
+    te = est["timestamp"] * 1e-6
+    m = (te > window[0]) & (te < window[1])
+    real = np.array([np.diff(est[k][m], 2).std() for k in ("x", "y", "z")])
+    cfg = load_mock_config("px4").estimator
+    model = np.mean([np.diff(run(Estimator(replace(cfg, seed=seed), FakePhysics(), 1000), 40.0)["pos"], 2, axis=0)
+                     .std(axis=0) for seed in range(4)], axis=0)  # type: ignore[arg-type]
+    ratio = model / real
+    assert np.all((ratio > 0.4) & (ratio < 1.2)), (model, real)

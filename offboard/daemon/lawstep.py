@@ -7,8 +7,8 @@ with ``state_time_s = t_state`` so the observers pair each measured velocity cha
 inputs that were in force over it (:class:`offboard.control.ndo.InputHistory`).
 
 With a :class:`~offboard.control.velocity_filter.VelocityConsistencyFilter` (``controller.velocity_filter``)
-the measured velocity is first made consistent with the measured position, sample by sample at
-the sample's own time, and the prediction then uses that velocity.
+the measured velocity is first made consistent with the measured position, position sample by
+position sample at that sample's own time, and the prediction then uses that velocity.
 """
 
 from __future__ import annotations
@@ -42,7 +42,10 @@ def law_inputs(assembler: StateAssembler, t_s: float, predict_latency: bool,
         return None
     t_state = assembler.state_time_s
     if velocity_filter is not None:
-        st = replace(st, vel_enu_m_s=velocity_filter.update(t_state, st.pos_enu_m, st.vel_enu_m_s))
+        # Stepped at the position sample's own time: the state's time is the older of attitude and
+        # position, and a position held while the attitude moves on is not a position at a new time.
+        st = replace(st, vel_enu_m_s=velocity_filter.update(assembler.position.vehicle_time_s, st.pos_enu_m,
+                                                           st.vel_enu_m_s))
     t_law = max(t_s, t_state)
     if predict_latency and t_law > t_state:
         st = predict(st, t_law - t_state)
