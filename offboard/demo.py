@@ -22,7 +22,7 @@ import numpy as np
 from offboard.conf import ConfigError, Layers, read_yaml, to_plain
 from offboard.daemon.config import DaemonSettings, load_daemon_settings
 from offboard.daemon.daemon import DaemonResult, OffboardDaemon
-from offboard.daemon.mission import Hover, Mission, load_mission
+from offboard.daemon.mission import Hover, Mission, load_mission, mission_to_json
 from offboard.metrics import flight_metrics
 from offboard.plots import plots_available, write_figures
 from offboard.recording.writer import Recorder
@@ -93,6 +93,7 @@ async def fly_mock(personality: str, mission: Mission,
             record.parent.mkdir(parents=True, exist_ok=True)
             recorder = stack.enter_context(Recorder(record, config=to_plain(settings), metadata={
                 "command": command, "personality": personality, "mission": mission.name,
+                "mission_json": mission_to_json(mission),
                 "mock_config": json.dumps(to_plain(mock_cfg), default=str)}))
         daemon = OffboardDaemon(settings, mission, f"udpin:127.0.0.1:{p_client}", lockstep=lockstep,
                                 remotes=(("127.0.0.1", p_vehicle),), recorder=recorder)
@@ -109,17 +110,13 @@ async def fly_mock(personality: str, mission: Mission,
                         await side
     wall = time.monotonic() - wall0
     series = {k: np.asarray(v, dtype=float) for k, v in result.record.rows.items()}
-    hover = next((s for s in mission.segments if isinstance(s, Hover)), None)
     metrics: dict[str, Any] = {"scenario": name, "personality": personality,
                                "variant": settings.controller.variant}
-    if series and hover is not None and result.offboard_start_s is not None:
-        dist = DisturbanceSet(mock_cfg.disturbance)
-        d_rows = [dist.at(t) for t in series["t_s"]]
-        d_true = {c: np.array([row[i] for row in d_rows]) for i, c in enumerate(("x", "y", "z"))}
+    if series:
+        d_true = true_disturbance(mock_cfg.disturbance, series["t_s"])
         series.update({f"d_{c}": v for c, v in d_true.items()})
         result.record.rows.update({f"d_{c}": list(v) for c, v in d_true.items()})
-        metrics.update(flight_metrics(series, hover.target_enu_m, hover.yaw_rad, result.offboard_start_s,
-                                      d_true=d_true, max_tilt_limit_rad=settings.controller.limits.max_tilt_rad))
+        metrics.update(first_hover_metrics(series, mission, result.offboard_start_s, settings, d_true=d_true))
     metrics.update({
         "ok": result.ok, "reason": result.reason,
         "loop_rate_hz": (result.loop.get("ticks") or 0) / max(mock.sim_time_s, 1e-9),
@@ -132,6 +129,27 @@ async def fly_mock(personality: str, mission: Mission,
     })
     return DemoRun(metrics, result, mock, settings, mock_cfg, wall, mission=mission,
                    mission_log=list(daemon.runner.log))
+
+
+def true_disturbance(models: Any, t_s: np.ndarray) -> dict[str, np.ndarray]:
+    """The mock's injected disturbance (its ``disturbance`` models, ENU m/s²) at the times *t_s*, per channel."""
+    dist = DisturbanceSet(models)
+    rows = [dist.at(t) for t in t_s]
+    return {c: np.array([row[i] for row in rows], dtype=float) for i, c in enumerate(("x", "y", "z"))}
+
+
+def first_hover_metrics(series: dict[str, np.ndarray], mission: Mission, offboard_start_s: float | None,
+                        settings: DaemonSettings, d_true: dict[str, np.ndarray] | None = None,
+                        settle_tol_m: float | None = None) -> dict[str, Any]:
+    """:func:`offboard.metrics.flight_metrics` of the mission's first hover point (the demo's metrics: settle
+    from the switch into offboard, within *settle_tol_m*, default 5 cm); {} without a hover segment, rows or
+    an offboard start. *d_true* (the mock's true disturbance) adds the observer's error against it."""
+    hover = next((s for s in mission.segments if isinstance(s, Hover)), None)
+    if not series or hover is None or offboard_start_s is None:
+        return {}
+    extra = {} if settle_tol_m is None else {"settle_tol_m": settle_tol_m}
+    return flight_metrics(series, hover.target_enu_m, hover.yaw_rad, offboard_start_s, d_true=d_true,
+                          max_tilt_limit_rad=settings.controller.limits.max_tilt_rad, **extra)
 
 
 def write_demo_outputs(run: DemoRun, out_dir: Path, figures: bool = True) -> None:

@@ -104,12 +104,13 @@ def paper_metrics(res: SimResult) -> dict[str, Any]:
 def flight_metrics(series: dict[str, np.ndarray], target_enu_m: tuple[float, float, float], target_yaw_rad: float,
                    t_offboard_s: float, hover_end_s: float | None = None,
                    d_true: dict[str, np.ndarray] | None = None, max_tilt_limit_rad: float | None = None,
-                   ) -> dict[str, Any]:
+                   settle_tol_m: float = SETTLE_TOL_M) -> dict[str, Any]:
     """Metrics of a flight flown by the daemon (keys as :func:`paper_metrics` where they apply).
 
     *series* are the daemon's per-tick rows (vehicle time ``t_s``, ENU). ``settle_time_s`` counts
-    from the switch into offboard (*t_offboard_s*); the RMS and the "final" values are taken over
-    the last 10 s of the hover, ending at *hover_end_s* (default: the last ``flying`` row).
+    from the switch into offboard (*t_offboard_s*), to within *settle_tol_m* of the target; the RMS
+    and the "final" values are taken over the last 10 s of the hover, ending at *hover_end_s*
+    (default: the last ``flying`` row).
     """
     t = series["t_s"]
     flying = series.get("flying", np.ones_like(t)) > 0.5
@@ -124,7 +125,7 @@ def flight_metrics(series: dict[str, np.ndarray], target_enu_m: tuple[float, flo
     period = hover & (t >= end - DIST_PERIOD_S)
     idx_end = int(np.nonzero(hover)[0][-1])
     tilt = tilt_rad(series["roll_rad"], series["pitch_rad"])
-    settle = settle_time(t[hover], err[hover], t_from=t_offboard_s)
+    settle = settle_time(t[hover], err[hover], tol=settle_tol_m, t_from=t_offboard_s)
     out: dict[str, Any] = {
         "flown": True,
         "settle_time_s": settle,
@@ -164,9 +165,14 @@ def flight_metrics(series: dict[str, np.ndarray], target_enu_m: tuple[float, flo
 #   own reference r(t) (``target_*`` columns, before the prefilter) over a trajectory segment;
 #   ``*_steady_*`` the same after the entry transient (the harness: half a lap of a figure-eight).
 # * ``*_saturation_time_s``: simulated time with the thrust at its limit (the law's flag, or 0 / 1),
-#   the tilt command limited, or any body-rate command within 0.1 % of its limit.
+#   the tilt command limited, or any body-rate command within 0.1 % of its limit;
+#   ``rate_saturation_fraction``: the share of the law's ticks with such a body-rate command (0..1).
 # * ``thrust_effort_rms``: RMS of thrust_norm minus its mean (how much the thrust works);
-#   ``rate_effort_rms_rad_s``: RMS of the body-rate command norm.
+#   ``rate_effort_rms_rad_s``: RMS of the body-rate command norm (the setpoint the daemon sent: the
+#   same norm in FLU and FRD).
+# * ``mean_offset_m`` (hover hold): the norm of the mean position-error vector over the hold window —
+#   a steady offset; ``rms_about_mean_m``: the RMS of the error about that mean — the wander (how the
+#   autopilots' own hold figures are quoted).
 # * ``disturbance_estimate_rms_error``: per channel x, y, z, RMS of d_true − d̂ from offboard + 5 s
 #   (d_true = the disturbance models injected into the mock; not drag, wind or model error).
 
@@ -201,9 +207,10 @@ def _pos(series: dict[str, np.ndarray], mask: np.ndarray) -> np.ndarray:
 
 def hover_segment_metrics(series: dict[str, np.ndarray], target_enu_m: tuple[float, float, float],
                           yaw_rad: float, t_start_s: float, t_end_s: float,
-                          t_reached_s: float | None = None) -> dict[str, Any]:
-    """One hover segment [t_start_s, t_end_s]: settle time from its start, overshoot, RMS / max error over the
-    hold (from *t_reached_s*, when the mission accepted the point) but at most its last 10 s, final errors."""
+                          t_reached_s: float | None = None, settle_tol_m: float = SETTLE_TOL_M) -> dict[str, Any]:
+    """One hover segment [t_start_s, t_end_s]: settle time from its start (to within *settle_tol_m*), overshoot,
+    RMS / max error, mean offset and RMS about it over the hold (from *t_reached_s*, when the mission accepted
+    the point) but at most its last 10 s, final errors."""
     t = series["t_s"]
     seg = (t >= t_start_s - 1e-9) & (t <= t_end_s + 1e-9)
     if not seg.any():
@@ -218,13 +225,18 @@ def hover_segment_metrics(series: dict[str, np.ndarray], target_enu_m: tuple[flo
         last = seg
     tx, ty, tz = target_enu_m
     err = np.sqrt((series["x_m"] - tx) ** 2 + (series["y_m"] - ty) ** 2 + (series["z_m"] - tz) ** 2)
+    e_vec = _pos(series, last) - np.asarray(target_enu_m, dtype=float)
+    mean = np.mean(e_vec, axis=0)
     return {
         "kind": "hover", "flown": True, "t_start_s": float(t_start_s), "t_end_s": float(t_end_s),
         "target_enu_m": list(target_enu_m), "step_m": float(math.dist(start, target_enu_m)),
-        "settle_time_s": settle_time(t[seg], err[seg], t_from=t_start_s),
+        "settle_tol_m": settle_tol_m,
+        "settle_time_s": settle_time(t[seg], err[seg], tol=settle_tol_m, t_from=t_start_s),
         "overshoot_m": over_m, "overshoot_pct": over_pct,
         "hold_window_s": [float(w0), float(t_end_s)],
         "rms_position_error_m": rms(err[last]), "max_position_error_last_10s_m": float(np.max(err[last])),
+        "mean_offset_m": float(np.linalg.norm(mean)),
+        "rms_about_mean_m": rms(np.linalg.norm(e_vec - mean, axis=1)),
         "final_position_error_m": m["final_position_error_m"], "final_yaw_error_rad": m["final_yaw_error_rad"],
     }
 
@@ -250,10 +262,14 @@ def tracking_segment_metrics(series: dict[str, np.ndarray], t_start_s: float, t_
             "max_speed_m_s": float(np.max(speed))}
 
 
-def effort_metrics(series: dict[str, np.ndarray], max_rates_rad_s: tuple[float, float, float]) -> dict[str, Any]:
-    """Saturation times (thrust, tilt, body rates), thrust and body-rate effort over the flying rows."""
+def effort_metrics(series: dict[str, np.ndarray], max_rates_rad_s: tuple[float, float, float],
+                   window_s: tuple[float, float] | None = None) -> dict[str, Any]:
+    """Saturation times and shares (thrust, tilt, body rates), thrust and body-rate effort over the flying
+    rows (within *window_s* = (t0, t1) if given); {} when there are none."""
     t = series["t_s"]
     flying = series.get("flying", np.ones_like(t)) > 0.5
+    if window_s is not None:
+        flying = flying & (t >= window_s[0] - 1e-9) & (t <= window_s[1] + 1e-9)
     if not flying.any():
         return {}
     dt = _dt(t)[flying]
@@ -265,6 +281,7 @@ def effort_metrics(series: dict[str, np.ndarray], max_rates_rad_s: tuple[float, 
         "thrust_saturation_time_s": float(np.sum(dt[thr_sat])),
         "tilt_saturation_time_s": float(np.sum(dt[series["tilt_sat"][flying] > 0.5])),
         "rate_saturation_time_s": float(np.sum(dt[rate_sat])),
+        "rate_saturation_fraction": float(np.mean(rate_sat)),
         "thrust_effort_rms": rms(thr - np.mean(thr)),
         "rate_effort_rms_rad_s": rms(np.linalg.norm(rates, axis=1)),
         "flying_time_s": float(np.sum(dt)),

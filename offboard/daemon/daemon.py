@@ -100,6 +100,18 @@ class LoopStats:
         }
 
 
+#: Law-stop reasons of a flight that did not end as planned (besides someone else's mode change or disarm).
+FAILED_STOPS = ("telemetry", "geofence", "controller", "vehicle rebooted", "take-off")
+#: Law-stop reasons set when someone else took the vehicle (``OffboardDaemon._external``).
+EXTERNAL_STOPS = ("the vehicle disarmed", "mode changed to ")
+
+
+def stop_ok(reason: str) -> bool:
+    """Whether a flight whose law stopped for *reason* (and whose hand-over was confirmed) ended as planned:
+    the daemon's ``DaemonResult.ok``."""
+    return not reason.startswith(FAILED_STOPS + EXTERNAL_STOPS)
+
+
 @dataclass
 class FlightRecord:
     """What the loop did, at the loop rate (columns as :data:`offboard.simulate.COLUMNS` where they exist)."""
@@ -696,8 +708,7 @@ class OffboardDaemon:
                         break
                 await self._finish(reason)
                 self._reason = reason
-                ok = not self._external and not reason.startswith(("telemetry", "geofence", "controller",
-                                                                       "vehicle rebooted", "take-off"))
+                ok = not self._external and stop_ok(reason)
             except (DaemonError, CommandTimeout) as exc:
                 self._reason = str(exc)
                 self.event(f"error: {exc}")

@@ -14,13 +14,14 @@ north, clockwise) or ``yaw_enu_rad`` (from east, counter-clockwise) — exactly 
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
 
 from offboard import frames
-from offboard.conf import Layers, bounds, build, config_file
+from offboard.conf import Layers, bounds, build, config_file, to_plain
 from offboard.control.types import Reference, Vec3, wrap_pi
 
 
@@ -118,6 +119,20 @@ def load_mission(name_or_path: str, sets: list[str] | tuple[str, ...] = ()) -> M
     path = mission_file(name_or_path)
     layers = Layers().add_file(path).add_sets(sets)
     return build(Mission, layers.data, layers)
+
+
+def mission_to_json(mission: Mission) -> str:
+    """*mission* as JSON (a recording's ``mission_json`` metadata: it is judged by the mission it flew)."""
+    return json.dumps(to_plain(mission), sort_keys=True)
+
+
+def mission_from_json(text: str, source: str) -> Mission:
+    """The mission of :func:`mission_to_json` (errors name *source*)."""
+    data = json.loads(text)
+    if isinstance(data, dict) and isinstance(data.get("segments"), list):
+        # to_plain writes both spellings of each position / yaw (one of them None); the loader takes one.
+        data["segments"] = [{k: v for k, v in seg.items() if v is not None} for seg in data["segments"]]
+    return build(Mission, data, Layers().add(data, source))
 
 
 class MissionRunner:

@@ -15,7 +15,7 @@ from offboard.conf import to_plain
 from offboard.daemon.config import DaemonSettings
 from offboard.daemon.daemon import DaemonError, DaemonResult, OffboardDaemon
 from offboard.daemon.link import CommandTimeout, NoVehicle
-from offboard.daemon.mission import Mission
+from offboard.daemon.mission import Mission, mission_to_json
 from offboard.recording.writer import Recorder
 
 
@@ -63,7 +63,8 @@ async def run_daemon(settings: DaemonSettings, mission: Mission, url: str, *, lo
         if record is not None:
             record.parent.mkdir(parents=True, exist_ok=True)
             recorder = stack.enter_context(Recorder(record, config=to_plain(settings), metadata={
-                "command": "offboard run", "url": url, "mission": mission.name}))
+                "command": "offboard run", "url": url, "mission": mission.name,
+                "mission_json": mission_to_json(mission)}))
             print(f"recording to {record}", file=sys.stderr)
         daemon = OffboardDaemon(settings, mission, url, lockstep=lockstep, stop=stop, recorder=recorder)
         return await _run(daemon, stop)

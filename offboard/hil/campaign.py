@@ -60,8 +60,10 @@ from offboard.hil.scenario import (
     _numbers,
     _unknown,
     find_scenarios,
+    for_target,
     load_scenario,
     metric_value,
+    not_applicable,
     offboard_layers,
     read_header,
     with_criteria,
@@ -221,7 +223,11 @@ def load_campaign(path: str | Path) -> CampaignSpec:
     for k, v in drop.items():
         if not isinstance(v, str) or not v.strip():
             raise _err(p, f"drop_criteria.{k}", "give the reason the criterion does not apply (a string)")
-    sc = with_criteria(base, criteria, tuple(str(k) for k in drop), str(p))
+    reason = not_applicable(base, "mock")
+    if reason is not None:
+        raise _err(p, "scenario", f"{base.stem} is not applicable on the mock ({reason}): a campaign flies the mock")
+    # The criteria a mock flight of this personality is judged by (common → targets.mock → its personality).
+    sc = with_criteria(for_target(base, "mock", personality), criteria, tuple(str(k) for k in drop), str(p))
     limits = {}
     for key in ("max_sim_time_s", "timeout_s"):
         limits[key] = _number(p, key, data.get(key, 300.0))

@@ -1,16 +1,25 @@
-"""``offboard hil run SCENARIO_OR_DIR... [--target mock|URL] [--controller NAME]... [--out DIR] [--jobs N]``
-and ``offboard hil campaign SPEC.yaml [--out DIR] [--jobs N] [--scheduler tcp://HOST:PORT] [--runs N]
-[--seed S] [--rerun SEED]``.
+"""``offboard hil run SCENARIO_OR_DIR... [--target mock|URL] [--target-kind mock|sitl|vehicle]
+[--controller NAME]... [--out DIR] [--jobs N]``, ``offboard hil judge FLIGHT.mcap SCENARIO [--target-kind K]
+[--mission M] [--out DIR]`` and ``offboard hil campaign SPEC.yaml [--out DIR] [--jobs N]
+[--scheduler tcp://HOST:PORT] [--runs N] [--seed S] [--rerun SEED]``.
 
-Exit codes (run): 0 every flight passed its criteria; 1 a flight failed or errored, or the target did not
-answer; 2 bad input (a scenario file, a controller name, a URL). Campaign: 0 the success rate reached the
-spec's ``min_success_rate``; 1 it did not, or the scheduler did not answer; 2 bad input (the spec, a flag).
+``--target-kind`` picks the criteria (``targets`` in the scenario files): default ``mock`` for the
+bundled mock, ``sitl`` for a URL (a real vehicle must be named: ``--target-kind vehicle``). Kinds other
+than ``mock`` do not fly the scenarios that need the mock's injection (reported not applicable), also
+when the flights are flown against the mock (``--target mock --target-kind sitl``: a rehearsal of a
+SITL run, judged as one).
+
+Exit codes (run): 0 every flight flown passed its criteria (not-applicable scenarios are not flown and
+do not count); 1 a flight failed or errored, or the target did not answer; 2 bad input (a scenario
+file, a controller name, a URL). Judge: 0 the recording passes (or the scenario is not applicable on
+the kind), 1 it fails, 2 bad input (the recording, the scenario, the mission). Campaign: 0 the success
+rate reached the spec's ``min_success_rate``; 1 it did not, or the scheduler did not answer; 2 bad
+input (the spec, a flag).
 """
 
 from __future__ import annotations
 
 import argparse
-import re
 import signal
 import sys
 import threading
@@ -23,13 +32,21 @@ from offboard.scenario import VARIANTS
 
 
 def status_text(r: dict[str, Any]) -> tuple[str, str]:
-    """("PASS" | "FAIL" | "ERROR", " — what failed" or "") of one flight's result, for progress lines."""
-    status = {"passed": "PASS", "failed": "FAIL", "error": "ERROR"}[r["status"]]
+    """("PASS" | "FAIL" | "ERROR" | "N/A", " — what failed" or "") of one flight's result, for progress lines."""
+    from offboard.hil.report import STATUS_TEXT
+
+    status = STATUS_TEXT[r["status"]]
     if r["status"] == "failed":
         return status, " — " + "; ".join(c["message"] for c in r["failures"])
     if r["status"] == "error":
         return status, f" — {r.get('error')}"
+    if r["status"] == "not_applicable":
+        return status, f" — not applicable: {r.get('reason')}"
     return status, ""
+
+
+TARGET_KIND_HELP = ("criteria of this target kind (scenario files' targets): mock | sitl | vehicle; default mock "
+                    "for the mock, sitl for a URL")
 
 def add_parser(sub: Any) -> None:
     p = sub.add_parser("hil", help="hardware-in-the-loop harness: fly scenario suites, judge them by criteria")
@@ -40,6 +57,7 @@ def add_parser(sub: Any) -> None:
                    help="scenario files, folders of them, or names in config/scenarios/hil/")
     r.add_argument("--target", default="mock", metavar="mock|URL",
                    help="mock: the bundled mock in lockstep (default); a URL (udpin:…, tcp:…): real time")
+    r.add_argument("--target-kind", choices=["mock", "sitl", "vehicle"], help=TARGET_KIND_HELP)
     r.add_argument("--controller", dest="controllers", action="append", metavar="NAME", choices=list(VARIANTS),
                    help="controller variant (config/controllers/NAME.yaml), repeatable; default: the scenario's")
     r.add_argument("--personality", choices=["px4", "ardupilot"], help="mock personality (default: the scenario's)")
@@ -55,6 +73,18 @@ def add_parser(sub: Any) -> None:
                         "fails its criteria instead of running forever (default 300)")
     r.add_argument("--no-record", action="store_true", help="skip the per-flight MCAP recording (flight.mcap)")
     r.set_defaults(func=cmd_run)
+    j = hsub.add_parser("judge", help="judge a recorded flight (flight.mcap of offboard run / hil run / demo) "
+                                      "against a scenario's criteria, offline")
+    j.add_argument("flight", metavar="FLIGHT.mcap", help="the daemon's recording of the flight")
+    j.add_argument("scenario", metavar="SCENARIO", help="a scenario file or a name in config/scenarios/hil/")
+    j.add_argument("--target-kind", choices=["mock", "sitl", "vehicle"],
+                   help="criteria of this target kind; default: mock for a recording of the bundled mock, "
+                        "sitl otherwise")
+    j.add_argument("--mission", metavar="NAME|FILE",
+                   help="the mission the recording flew, when it is not recorded in it (recordings made before "
+                        "mission_json metadata) and differs from the scenario's")
+    j.add_argument("--out", metavar="DIR", help="write result.json (and junit.xml, report.md) here")
+    j.set_defaults(func=cmd_judge)
     c = hsub.add_parser("campaign", help="Monte-Carlo campaign: one scenario flown N times with sampled mass, "
                                          "inertia, hover throttle, wind, link faults; write campaign.json, .md")
     c.add_argument("spec", metavar="SPEC.yaml", help="campaign spec (a file, or a name in config/scenarios/campaigns/)")
@@ -74,8 +104,10 @@ def add_parser(sub: Any) -> None:
     c.set_defaults(func=cmd_campaign)
 
 
-def _safe(text: str) -> str:
-    return re.sub(r"[^A-Za-z0-9_.-]+", "-", text).strip("-") or "x"
+def target_kind(target: str, kind: str | None) -> str:
+    """The target kind: *kind* if given, else mock for the bundled mock and sitl for a URL (the harness cannot
+    tell a simulator from a vehicle behind a URL; a real vehicle is named, ``--target-kind vehicle``)."""
+    return kind or ("mock" if target == "mock" else "sitl")
 
 
 class Terminated(KeyboardInterrupt):
@@ -95,8 +127,8 @@ def _terminate_like_ctrl_c() -> None:
 
 def cmd_run(args: argparse.Namespace) -> int:
     _terminate_like_ctrl_c()
-    from offboard.hil.report import write_junit, write_report, write_results
-    from offboard.hil.runner import Job, TargetUnreachable, run_jobs
+    from offboard.hil.report import counts, write_junit, write_report, write_results
+    from offboard.hil.runner import Job, TargetUnreachable, flight_folder_name, run_jobs
     from offboard.hil.scenario import find_scenarios, load_scenario
 
     if args.jobs < 1:
@@ -109,6 +141,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         parse_url(args.target)  # a bad URL is exit code 2 before anything flies
         if args.connect_timeout <= 0:
             raise ConfigError(f"--connect-timeout {args.connect_timeout}: must be > 0")
+    kind = target_kind(args.target, args.target_kind)
     paths = find_scenarios(args.scenarios)
     scenarios = [load_scenario(p) for p in paths]  # every file is checked before the first flight
     out = Path(args.out) if args.out else Path("runs") / f"hil-{time.strftime('%Y%m%d-%H%M%S')}"
@@ -117,18 +150,21 @@ def cmd_run(args: argparse.Namespace) -> int:
     jobs = []
     for sc in scenarios:
         for c in controllers:
-            pers = args.personality or sc.personality
-            folder = out / "flights" / _safe(f"{sc.stem}--{c or 'default'}--{pers}")
+            # The mock flies its personality; behind a URL the autopilot is known once it answers (the folder
+            # is renamed to it then: offboard.hil.runner.run_job).
+            label = (args.personality or sc.personality) if args.target == "mock" else kind
+            folder = out / "flights" / flight_folder_name(sc.stem, c, label)
             jobs.append(Job(str(sc.path), c, args.personality, str(folder), figures=not args.no_plots,
-                            target=args.target, connect_timeout_s=args.connect_timeout, timeout_s=args.timeout,
-                            max_sim_time_s=args.max_sim_time, record=not args.no_record))
+                            target=args.target, target_kind=kind, connect_timeout_s=args.connect_timeout,
+                            timeout_s=args.timeout, max_sim_time_s=args.max_sim_time, record=not args.no_record))
     n_jobs = 1 if args.target != "mock" else args.jobs  # one real vehicle flies one flight at a time
     print(f"hil: {len(jobs)} flight(s): {len(scenarios)} scenario(s) × {len(controllers)} controller(s), "
-          f"target {args.target}, {n_jobs} job(s) → {out}/", file=sys.stderr, flush=True)
+          f"target {args.target} (kind {kind}), {n_jobs} job(s) → {out}/", file=sys.stderr, flush=True)
 
     def progress(done: int, total: int, r: dict[str, Any]) -> None:
         status, detail = status_text(r)
-        print(f"[{done}/{total}] {r.get('scenario')} × {r.get('controller')} ({r.get('personality')}): {status} "
+        where = r.get("autopilot") or r.get("personality") or "?"
+        print(f"[{done}/{total}] {r.get('scenario')} × {r.get('controller')} ({where}): {status} "
               f"in {r.get('wall_time_s', 0.0):.1f} s{detail}", file=sys.stderr, flush=True)
 
     wall0 = time.monotonic()
@@ -139,14 +175,45 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f"offboard: error: target does not answer: {exc}", file=sys.stderr)
         return 1
     meta = {"command": "offboard hil run " + " ".join(sys.argv[3:]) if sys.argv[1:3] == ["hil", "run"] else "",
-            "target": args.target, "started": started, "wall_time_s": time.monotonic() - wall0,
+            "target": args.target, "target_kind": kind, "started": started, "wall_time_s": time.monotonic() - wall0,
             "controllers": [c or "default" for c in controllers], "scenarios": [str(p) for p in paths]}
     write_results(results, out, meta)
     write_junit(results, out)
     write_report(results, out, meta, figures=not args.no_plots)
-    n_pass = sum(r["status"] == "passed" for r in results)
-    print(f"hil: {n_pass}/{len(results)} passed; wrote {out}/results.json, junit.xml, report.md", file=sys.stderr)
-    return 0 if n_pass == len(results) else 1
+    n = counts(results)
+    na = f", {n['not_applicable']} not applicable" if n["not_applicable"] else ""
+    print(f"hil: {n['passed']}/{n['flown']} passed{na}; wrote {out}/results.json, junit.xml, report.md",
+          file=sys.stderr)
+    return 0 if n["passed"] == n["flown"] else 1
+
+
+def cmd_judge(args: argparse.Namespace) -> int:
+    from offboard.hil.judge import judge_recording
+    from offboard.hil.report import write_junit, write_report, write_results
+
+    res = judge_recording(args.flight, args.scenario, kind=args.target_kind, mission=args.mission)
+    status, detail = status_text(res)
+    m = res.get("metrics") or {}
+    print(f"{res['scenario']} × {res.get('controller')} ({res.get('autopilot')}, judged as {res['target_kind']}) "
+          f"from {args.flight}: {status}{detail}")
+    for c in res.get("checks", []):
+        print(f"  {'✔' if c['passed'] else '✘'} {c['message']}  (why: {c['why']})")
+    for note in res.get("notes", []):
+        print(f"  note: {note}")
+    if m.get("unavailable"):
+        print(f"  unavailable from a recording of this target: {', '.join(sorted(m['unavailable']))}")
+    if args.out:
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        res["flight_dir"] = str(out)
+        meta = {"command": "offboard hil judge " + " ".join(sys.argv[3:]) if sys.argv[1:3] == ["hil", "judge"]
+                else "", "target": res.get("target"), "target_kind": res["target_kind"], "started": "",
+                "wall_time_s": 0.0, "controllers": [res.get("controller")], "scenarios": [res["file"]]}
+        write_results([res], out, meta)
+        write_junit([res], out, suite="offboard-hil-judge")
+        write_report([res], out, meta, figures=False)
+        print(f"wrote {out}/results.json, junit.xml, report.md")
+    return 1 if res["status"] in ("failed", "error") else 0
 
 
 def cmd_campaign(args: argparse.Namespace) -> int:
@@ -176,7 +243,9 @@ def cmd_campaign(args: argparse.Namespace) -> int:
             raise ConfigError(f"--rerun {s}: a run seed is a 32-bit unsigned integer (see campaign.json)")
     rerun = bool(args.rerun or args.rerun_index)
     stamp = time.strftime("%Y%m%d-%H%M%S")
-    out = Path(args.out) if args.out else Path("runs") / f"campaign-{_safe(spec.name)}-{stamp}"
+    from offboard.hil.runner import safe_name
+
+    out = Path(args.out) if args.out else Path("runs") / f"campaign-{safe_name(spec.name)}-{stamp}"
     out.mkdir(parents=True, exist_ok=True)
     runs = cp.make_runs(spec, out, indices=args.rerun_index, seeds=args.rerun, record=args.record,
                         series=args.series or rerun, figures=rerun)

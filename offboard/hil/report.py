@@ -1,4 +1,11 @@
-"""Outputs of ``offboard hil run``: ``results.json``, ``junit.xml`` and ``report.md``."""
+"""Outputs of ``offboard hil run``: ``results.json``, ``junit.xml`` and ``report.md``.
+
+A flight's status is ``passed``, ``failed``, ``error`` or ``not_applicable`` (the scenario needs what the
+target kind cannot do: not flown; its ``reason`` says why): counted apart in ``results.json``, a skipped
+test case with the reason in ``junit.xml``, "N/A" with the reason in ``report.md``. Flights are labelled
+with the autopilot flown (``autopilot``: the mock's personality or the one detected behind the URL) and,
+off the mock, the target kind.
+"""
 
 from __future__ import annotations
 
@@ -19,19 +26,31 @@ def _num(v: Any, scale: float = 1.0, digits: int = 1) -> str:
     return f"{v * scale:.{digits}f}"
 
 
+STATUS_TEXT = {"passed": "PASS", "failed": "FAIL", "error": "ERROR", "not_applicable": "N/A"}
+
+
 def _status(r: dict[str, Any]) -> str:
-    return {"passed": "PASS", "failed": "FAIL", "error": "ERROR"}.get(r.get("status", ""), "?")
+    return STATUS_TEXT.get(r.get("status", ""), "?")
+
+
+def flight_label(r: dict[str, Any]) -> str:
+    """``CONTROLLER-AUTOPILOT`` (the mock) or ``CONTROLLER-AUTOPILOT-KIND`` (a URL target): the autopilot flown,
+    or, on a URL target before one answered, ``unknown``."""
+    kind = r.get("target_kind") or "mock"
+    autopilot = r.get("autopilot") or (r.get("personality") if kind == "mock" else None) or "unknown"
+    parts = [str(r.get("controller") or "default"), str(autopilot)]
+    return "-".join([*parts, kind] if kind != "mock" else parts)
+
+
+def counts(results: list[dict[str, Any]]) -> dict[str, int]:
+    """Flights per status; ``flown`` excludes the not-applicable ones."""
+    n = {k: sum(r["status"] == k for r in results) for k in ("passed", "failed", "error", "not_applicable")}
+    return {"flights": len(results), "flown": len(results) - n["not_applicable"], "passed": n["passed"],
+            "failed": n["failed"], "errors": n["error"], "not_applicable": n["not_applicable"]}
 
 
 def write_results(results: list[dict[str, Any]], out: Path, meta: dict[str, Any]) -> Path:
-    summary = {
-        **meta,
-        "flights": len(results),
-        "passed": sum(r["status"] == "passed" for r in results),
-        "failed": sum(r["status"] == "failed" for r in results),
-        "errors": sum(r["status"] == "error" for r in results),
-        "results": results,
-    }
+    summary = {**meta, **counts(results), "results": results}
     path = out / "results.json"
     path.write_text(json.dumps(summary, indent=2, default=str) + "\n")
     return path
@@ -40,16 +59,17 @@ def write_results(results: list[dict[str, Any]], out: Path, meta: dict[str, Any]
 def write_junit(results: list[dict[str, Any]], out: Path, suite: str = "offboard-hil") -> Path:
     """One testcase per scenario × controller; a failure lists the failed criteria with their why."""
     root = ET.Element("testsuites")
-    ts = ET.SubElement(root, "testsuite", name=suite, tests=str(len(results)),
-                       failures=str(sum(r["status"] == "failed" for r in results)),
-                       errors=str(sum(r["status"] == "error" for r in results)),
+    n = counts(results)
+    ts = ET.SubElement(root, "testsuite", name=suite, tests=str(len(results)), failures=str(n["failed"]),
+                       errors=str(n["errors"]), skipped=str(n["not_applicable"]),
                        time=f"{sum(r.get('wall_time_s') or 0.0 for r in results):.3f}")
     for r in results:
         tc = ET.SubElement(ts, "testcase", classname=f"hil.{r.get('scenario') or Path(r['file']).stem}",
-                           name=f"{r.get('scenario') or Path(r['file']).stem}[{r.get('controller') or 'default'}"
-                                f"-{r.get('personality') or 'px4'}]",
+                           name=f"{r.get('scenario') or Path(r['file']).stem}[{flight_label(r)}]",
                            time=f"{r.get('wall_time_s') or 0.0:.3f}", file=str(r["file"]))
-        if r["status"] == "failed":
+        if r["status"] == "not_applicable":
+            ET.SubElement(tc, "skipped", message=f"not applicable: {r.get('reason', '')}")
+        elif r["status"] == "failed":
             fails = r["failures"]
             f = ET.SubElement(tc, "failure", type="criteria",
                               message="; ".join(c["message"] for c in fails))
@@ -95,8 +115,11 @@ def _cell(m: dict[str, Any], key: str, scale: float, digits: int) -> str:
 
 def write_report(results: list[dict[str, Any]], out: Path, meta: dict[str, Any], figures: bool = True) -> Path:
     lines = ["# HIL report", ""]
-    n_pass = sum(r["status"] == "passed" for r in results)
-    lines.append(f"{n_pass} of {len(results)} flights passed — target `{meta.get('target')}`, "
+    n = counts(results)
+    na = f", {n['not_applicable']} not applicable (not flown)" if n["not_applicable"] else ""
+    autopilots = sorted({str(r.get("autopilot")) for r in results if r.get("autopilot")})
+    lines.append(f"{n['passed']} of {n['flown']} flights passed{na} — target `{meta.get('target')}` "
+                 f"(kind {meta.get('target_kind', 'mock')}; autopilot {', '.join(autopilots) or 'unknown'}), "
                  f"{meta.get('wall_time_s', 0.0):.1f} s wall, {meta.get('started', '')}.")
     lines.append("")
     # Pivot: scenario × controller.
@@ -118,6 +141,9 @@ def write_report(results: list[dict[str, Any]], out: Path, meta: dict[str, Any],
                 cells.append("")
                 continue
             m = r.get("metrics") or {}
+            if r["status"] == "not_applicable":
+                cells.append("**N/A**")
+                continue
             if m.get("tracking_rms_error_steady_m") is not None:
                 key = f"track {_num(m.get('tracking_rms_error_steady_m'), 1e3, 1)} mm"
             elif m.get("hover_rms_error_worst_m") is not None:
@@ -130,14 +156,21 @@ def write_report(results: list[dict[str, Any]], out: Path, meta: dict[str, Any],
     lines.append("| scenario | controller | result | " + " | ".join(c[0] for c in COLUMNS) + " |")
     lines.append("|---|---|---|" + "---|" * len(COLUMNS))
     for r in results:
+        if r["status"] == "not_applicable":
+            continue
         m = r.get("metrics") or {}
         lines.append(f"| {r.get('scenario')} | {r.get('controller')} | {_status(r)} | "
                      + " | ".join(_cell(m, key, sc, d) for _, key, sc, d in COLUMNS) + " |")
     lines += ["", "## Flights", ""]
     for r in results:
         rel = Path(r["flight_dir"]).relative_to(out) if Path(r["flight_dir"]).is_relative_to(out) else r["flight_dir"]
-        lines.append(f"### {r.get('scenario')} × {r.get('controller')} ({r.get('personality')}): {_status(r)}")
+        kind = r.get("target_kind") or "mock"
+        where = f"{r.get('autopilot') or 'unknown'}{'' if kind == 'mock' else ', ' + kind}"
+        lines.append(f"### {r.get('scenario')} × {r.get('controller')} ({where}): {_status(r)}")
         lines.append("")
+        if r["status"] == "not_applicable":
+            lines += [f"Not applicable: {r.get('reason')}.", ""]
+            continue
         if r["status"] == "error":
             lines += [f"Error: `{r.get('error')}`", ""]
             continue
@@ -147,10 +180,18 @@ def write_report(results: list[dict[str, Any]], out: Path, meta: dict[str, Any],
                      f"failsafes: {m.get('failsafe_count')}; simulated {_num(m.get('sim_time_s'), 1, 1)} s "
                      f"in {_num(r.get('wall_time_s'), 1, 1)} s. Folder `{rel}/`.")
         lines.append("")
+        judged = r.get("judged_as") or {}
+        if judged:
+            lines.append(f"Judged as {judged.get('target_kind')} / {judged.get('autopilot')}; settle band "
+                         f"{_num(judged.get('settle_tol_m'), 1e3, 0)} mm: {judged.get('settle_why')}.")
+            lines.append("")
         for c in r.get("checks", []):
             lines.append(f"- {'✔' if c['passed'] else '✘'} `{c['message']}` — {c['why']}")
-        if m.get("ignored"):
-            lines.append(f"- note: {m['ignored']}")
+        by_why: dict[str, list[str]] = {}
+        for key, why in (m.get("unavailable") or {}).items():
+            by_why.setdefault(why, []).append(f"`{key}`")
+        for why, keys in by_why.items():
+            lines.append(f"- unavailable here: {', '.join(keys)} — {why}")
         lines.append("")
         if figures:
             for fig in r.get("figures", [])[:1]:

@@ -2,9 +2,20 @@
 
 Against the mock (``--target mock``, the default) every flight is :func:`offboard.demo.fly_mock` —
 the daemon and the in-process mock in lockstep over loopback UDP on free ports, the code path of
-``offboard demo``. Against a URL the daemon flies in real time (wall clock); the scenario's ``mock``
-section cannot be applied there and is reported as ignored, and the first flight that finds no
-autopilot within ``connect_timeout_s`` ends the whole run with :class:`TargetUnreachable`.
+``offboard demo``. Against a URL the daemon flies in real time (wall clock), and the first flight that
+finds no autopilot within ``connect_timeout_s`` ends the whole run with :class:`TargetUnreachable`.
+
+The criteria are those of the flight's target kind (``Job.target_kind``: mock, sitl, vehicle) and of the
+autopilot it flew (the mock's personality, or the one detected behind the URL), resolved by
+:func:`offboard.hil.scenario.for_target`. A scenario that is not applicable on the kind (it needs the
+mock's injection) is not flown: its result has status ``not_applicable`` and the reason. A flight's
+folder and result carry the autopilot actually flown (:func:`run_job` renames a URL flight's folder
+once the autopilot is known).
+
+Metrics come from what the daemon knows — its own commands (the law's outputs, sent as setpoints) and
+the vehicle's reported state — by one code path for the mock, a URL and a recording
+(:func:`flight_metrics_of`, also used by ``offboard hil judge``); those that need the mock's truth are
+None on a URL target, with the reason under ``unavailable``.
 
 ``--jobs N`` runs flights in a process pool (spawned processes; each flight takes its own free ports).
 """
@@ -29,10 +40,20 @@ import numpy as np
 
 from offboard.conf import ConfigError
 from offboard.daemon.daemon import DaemonResult
-from offboard.daemon.mission import Figure8, Hover, Mission
-from offboard.hil.scenario import HilScenario, check_configuration, load_scenario, offboard_layers, with_criteria
+from offboard.daemon.mission import Figure8, Hover, Mission, mission_to_json
+from offboard.hil.scenario import (
+    MOCK_ONLY_METRICS,
+    HilScenario,
+    check_configuration,
+    for_target,
+    load_scenario,
+    not_applicable,
+    offboard_layers,
+    with_criteria,
+)
 from offboard.metrics import (
     EVENT_RESPONSE_KEYS,
+    SETTLE_TOL_M,
     disturbance_estimate_metrics,
     effort_metrics,
     event_response_metrics,
@@ -54,6 +75,8 @@ class Job:
     out_dir: str  #: this flight's folder
     figures: bool = True
     target: str = "mock"
+    #: The target kind whose criteria judge the flight (offboard.hil.scenario.TARGET_KINDS).
+    target_kind: str = "mock"
     connect_timeout_s: float = 10.0
     #: Wall-clock limit of one flight (a flight that never ends is an error, not a hang).
     timeout_s: float = 300.0
@@ -102,14 +125,17 @@ def _worst(values: list[Any], none_wins: bool = True) -> Any:
 
 
 def hil_metrics(base: dict[str, Any], result: DaemonResult, mission: Mission, mission_log: list[tuple[float, str]],
-                max_rates: tuple[float, float, float], has_observer: bool, failsafes: list[str]) -> dict[str, Any]:
-    """The demo's metrics (*base*) plus per-segment, effort, estimate, loop and mode metrics."""
+                max_rates: tuple[float, float, float], has_observer: bool, failsafes: list[str],
+                settle_tol_m: float = SETTLE_TOL_M) -> dict[str, Any]:
+    """The demo's metrics (*base*) plus per-segment, effort, estimate, loop and mode metrics; hover points count
+    as settled within *settle_tol_m*."""
     m = dict(base)
     series = {k: np.asarray(v, dtype=float) for k, v in result.record.rows.items()}
     m.update(mode_metrics(result.modes, result.events, failsafes))
     m["loop_jitter_ms"] = result.loop.get("jitter_ms")
     m["mission_complete"] = result.reason == "mission complete"
     segments: list[dict[str, Any]] = []
+    mission_window: tuple[float, float] | None = None
     if series and "flying" in series and (series["flying"] > 0.5).any():
         t_last = float(series["t_s"][series["flying"] > 0.5][-1])
         times = {i: (t0, t1, reached, done) for i, t0, t1, reached, done in segment_times(mission_log, t_last)}
@@ -119,25 +145,37 @@ def hil_metrics(base: dict[str, Any], result: DaemonResult, mission: Mission, mi
                 continue
             t0, t1, reached, done = times[i]
             if isinstance(seg, Hover):
-                sm = hover_segment_metrics(series, seg.target_enu_m, seg.yaw_rad, t0, t1, reached)
+                sm = hover_segment_metrics(series, seg.target_enu_m, seg.yaw_rad, t0, t1, reached, settle_tol_m)
             else:
                 assert isinstance(seg, Figure8)
                 sm = tracking_segment_metrics(series, t0, t1, steady_after_s=seg.period_s / 2)  # half a lap
                 sm["kind"] = seg.kind
             sm["completed"] = done
+            e = effort_metrics(series, max_rates, (t0, t1))
+            sm["rate_effort_rms_rad_s"] = e.get("rate_effort_rms_rad_s")
+            sm["rate_saturation_fraction"] = e.get("rate_saturation_fraction")
             segments.append(sm)
+        if times:
+            mission_window = (min(v[0] for v in times.values()), max(v[1] for v in times.values()))
         m.update(effort_metrics(series, max_rates))
         if has_observer and all(f"d_{c}" in series for c in "xyz") and result.offboard_start_s is not None:
             m.update(disturbance_estimate_metrics(series, {c: series[f"d_{c}"] for c in "xyz"},
                                                   result.offboard_start_s))
         else:
             m.update({"disturbance_estimate_rms_error": None, "disturbance_estimate_max_error": None})
+    # Over the mission (take-off done → last segment done): the SITL README's "rate effort".
+    me = effort_metrics(series, max_rates, mission_window) if mission_window is not None else {}
+    m["mission_rate_effort_rms_rad_s"] = me.get("rate_effort_rms_rad_s")
+    m["mission_rate_saturation_fraction"] = me.get("rate_saturation_fraction")
     m["segments"] = segments
     m["segments_completed"] = sum(1 for s in segments if s.get("completed"))
     hovers = [s for s in segments if s.get("kind") == "hover" and s.get("flown")]
     tracks = [s for s in segments if s.get("kind") == "figure8" and s.get("flown")]
+    m["settle_tol_m"] = settle_tol_m
     m["hover_rms_error_worst_m"] = _worst([s["rms_position_error_m"] for s in hovers])
     m["hover_settle_worst_s"] = _worst([s["settle_time_s"] for s in hovers])
+    m["hover_offset_worst_m"] = _worst([s["mean_offset_m"] for s in hovers])
+    m["hover_rms_about_mean_worst_m"] = _worst([s["rms_about_mean_m"] for s in hovers])
     m["overshoot_worst_m"] = _worst([s["overshoot_m"] for s in hovers], none_wins=False)
     m["overshoot_worst_pct"] = _worst([s["overshoot_pct"] for s in hovers], none_wins=False)
     m["tracking_rms_error_m"] = _worst([s["rms_tracking_error_m"] for s in tracks])
@@ -166,7 +204,8 @@ def _offboard_layers(sc: HilScenario, job: Job) -> list[tuple[dict[str, Any], st
 
 
 async def _fly_mock(sc: HilScenario, job: Job, personality: str) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
-    from offboard.demo import fly_mock
+    """One flight against the in-process mock in lockstep; *sc* resolved for the job's kind and *personality*."""
+    from offboard.demo import first_hover_metrics, fly_mock
 
     async def limit_sim_time(daemon: Any, mock: Any, port: int) -> None:
         await mock.clock.sleep_until(job.max_sim_time_s)
@@ -181,10 +220,16 @@ async def _fly_mock(sc: HilScenario, job: Job, personality: str) -> tuple[dict[s
                          during=limit_sim_time, command="offboard hil run",
                          record=Path(job.out_dir) / "flight.mcap" if job.record else None)
     failsafes = [f"{e.t_s:.3f} {e.detail}" for e in run.mock.events_of("failsafe")]
-    m = hil_metrics(run.metrics, run.result, sc.mission, run.mission_log, _max_rates(run.settings),
-                    _has_observer(run.settings), failsafes)
     series = {k: np.asarray(v, dtype=float) for k, v in run.result.record.rows.items()}
+    base = dict(run.metrics)
+    d_true = {c: series[f"d_{c}"] for c in "xyz"} if all(f"d_{c}" in series for c in "xyz") else None
+    base.update(first_hover_metrics(series, sc.mission, run.result.offboard_start_s, run.settings, d_true,
+                                    sc.settle_tol_m))
+    m = hil_metrics(base, run.result, sc.mission, run.mission_log, _max_rates(run.settings),
+                    _has_observer(run.settings), failsafes, sc.settle_tol_m)
     m.update(payload_response(m, series, [e.t_s for e in run.mock.events_of("payload")]))
+    m["autopilot"] = personality
+    m["unavailable"] = {}
     return m, series
 
 
@@ -201,7 +246,67 @@ def payload_response(m: dict[str, Any], series: dict[str, np.ndarray], event_tim
     return {f"payload_{k}": None for k in EVENT_RESPONSE_KEYS}
 
 
-async def _fly_url(sc: HilScenario, job: Job) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+#: What a STATUSTEXT says when the autopilot takes a failsafe action (PX4: "Failsafe activated …",
+#: ArduPilot: "Radio Failsafe", "GCS Failsafe", "EKF Failsafe" …); their "… cleared" / "… resolved"
+#: counterparts are not failsafes.
+_FAILSAFE_TEXT = re.compile(r"failsafe", re.IGNORECASE)
+_FAILSAFE_CLEARED = re.compile(r"clear|resolved|\boff\b", re.IGNORECASE)
+
+
+def statustext_failsafes(events: list[tuple[float, str]]) -> list[str]:
+    """The failsafes a URL target announced (its STATUSTEXTs naming one), as "t text": what the daemon can
+    know of them (the mock's own failsafe log is its truth)."""
+    out = []
+    for t, text in events:
+        if text.startswith("STATUSTEXT "):
+            body = text[len("STATUSTEXT "):]
+            if _FAILSAFE_TEXT.search(body) and not _FAILSAFE_CLEARED.search(body):
+                out.append(f"{t:.3f} {body}")
+    return out
+
+
+def flight_metrics_of(sc: HilScenario, settings: Any, result: DaemonResult, mission_log: list[tuple[float, str]],
+                      wall_time_s: float | None, d_true: dict[str, np.ndarray] | None = None,
+                      payload_times_s: list[float] | None = None) -> dict[str, Any]:
+    """The metrics of a flight the daemon flew against a URL target (or recorded: ``offboard hil judge``), from
+    what it knows: its commands and the vehicle's reported state (*result*). *sc* is resolved for the flight's
+    kind and autopilot (its settle band). The metrics that need the mock's truth (*d_true*, the disturbance
+    injected; *payload_times_s*, the payload changes: known for a recording of the mock) are otherwise None
+    and listed under ``unavailable`` with the reason. Failsafes are those the autopilot announced."""
+    from offboard.demo import first_hover_metrics
+
+    series = {k: np.asarray(v, dtype=float) for k, v in result.record.rows.items()}
+    if d_true is not None:
+        series.update({f"d_{c}": v for c, v in d_true.items()})
+        result.record.rows.update({f"d_{c}": list(v) for c, v in d_true.items()})
+    end_s = max((t for t, _ in result.events), default=None)
+    base: dict[str, Any] = {
+        "scenario": sc.name, "personality": result.autopilot, "autopilot": result.autopilot,
+        "variant": settings.controller.variant, "ok": result.ok, "reason": result.reason,
+        # on a real link the wall clock paces the loop: its rate is the wall rate
+        "loop_rate_hz": result.loop.get("loop_rate_hz"), "loop_rate_wall_hz": result.loop.get("loop_rate_hz"),
+        "latency_p50_ms": result.loop.get("latency_p50_ms"), "latency_p99_ms": result.loop.get("latency_p99_ms"),
+        "mode_changes": result.modes, "landed": result.landed, "disarmed": result.disarmed,
+        # the vehicle's clock at the end of the flight (as the mock's sim_time_s: its clock at the end)
+        "sim_time_s": end_s, "wall_time_s": wall_time_s,
+        "events": [f"{t:.3f} {e}" for t, e in result.events]}
+    base.update(first_hover_metrics(series, sc.mission, result.offboard_start_s, settings, d_true, sc.settle_tol_m))
+    m = hil_metrics(base, result, sc.mission, mission_log, _max_rates(settings), _has_observer(settings),
+                    statustext_failsafes(result.events), sc.settle_tol_m)
+    unavailable: dict[str, str] = {}
+    if payload_times_s is not None:
+        m.update(payload_response(m, series, payload_times_s))
+    for key, why in MOCK_ONLY_METRICS.items():
+        if (key.startswith("payload_") and payload_times_s is None) or (not key.startswith("payload_")
+                                                                         and d_true is None):
+            m[key] = None
+            unavailable[key] = why
+    m["unavailable"] = unavailable
+    return m
+
+
+async def _fly_url(job: Job, sc: HilScenario) -> tuple[Any, DaemonResult, list[tuple[float, str]], float]:
+    """One flight against the URL target in real time: (settings, result, mission log, wall time)."""
     from offboard.daemon.config import load_daemon_settings
     from offboard.daemon.daemon import OffboardDaemon
     from offboard.mavlink.url import parse_url
@@ -218,13 +323,15 @@ async def _fly_url(sc: HilScenario, job: Job) -> tuple[dict[str, Any], dict[str,
 
             recorder = stack.enter_context(Recorder(Path(job.out_dir) / "flight.mcap", config=to_plain(settings),
                                                     metadata={"command": "offboard hil run", "target": job.target,
-                                                              "mission": sc.mission.name}))
+                                                              "target_kind": job.target_kind,
+                                                              "mission": sc.mission.name,
+                                                              "mission_json": mission_to_json(sc.mission)}))
         daemon = OffboardDaemon(settings, sc.mission, job.target, lockstep=False, recorder=recorder)
-        return await _fly_url_daemon(sc, job, settings, daemon)
+        result, wall = await _fly_url_daemon(job, daemon)
+        return settings, result, list(daemon.runner.log), wall
 
 
-async def _fly_url_daemon(sc: HilScenario, job: Job, settings: Any,
-                          daemon: Any) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+async def _fly_url_daemon(job: Job, daemon: Any) -> tuple[DaemonResult, float]:
     from offboard.daemon.link import NoVehicle
 
     wall0 = time.monotonic()
@@ -240,15 +347,7 @@ async def _fly_url_daemon(sc: HilScenario, job: Job, settings: Any,
         result = await task
     except (NoVehicle, ConnectionError, OSError) as exc:
         raise TargetUnreachable(f"{job.target}: {exc}") from None
-    base = {"scenario": sc.name, "personality": result.autopilot, "variant": settings.controller.variant,
-            "ok": result.ok, "reason": result.reason, "loop_rate_hz": result.loop.get("loop_rate_hz"),
-            "latency_p50_ms": result.loop.get("latency_p50_ms"), "latency_p99_ms": result.loop.get("latency_p99_ms"),
-            "mode_changes": result.modes, "landed": result.landed, "disarmed": result.disarmed,
-            "wall_time_s": time.monotonic() - wall0,
-            "events": [f"{t:.3f} {e}" for t, e in result.events]}
-    m = hil_metrics(base, result, sc.mission, list(daemon.runner.log), _max_rates(settings),
-                    _has_observer(settings), [])
-    return m, {k: np.asarray(v, dtype=float) for k, v in result.record.rows.items()}
+    return result, time.monotonic() - wall0
 
 
 class FlightTimeout(RuntimeError):
@@ -275,45 +374,85 @@ def _plain(x: Any) -> Any:
     return x
 
 
+def safe_name(text: str) -> str:
+    """*text* as a file name: runs of anything but letters, digits, ``_.-`` become one ``-``."""
+    return re.sub(r"[^A-Za-z0-9_.-]+", "-", text).strip("-") or "x"
+
+
+def flight_folder_name(stem: str, controller: str | None, autopilot: str) -> str:
+    """A flight's folder: ``SCENARIO--CONTROLLER--AUTOPILOT`` (the autopilot flown: the mock's personality, the
+    one detected behind a URL, or the target kind until it is known)."""
+    return safe_name(f"{stem}--{controller or 'default'}--{autopilot}")
+
+
+def _relabel(out: Path, autopilot: str, res: dict[str, Any]) -> Path:
+    """Move a URL flight's folder to the name of the autopilot detected (``…--TARGET_KIND`` → ``…--px4``)."""
+    stem = Path(res["file"]).stem
+    want = out.with_name(flight_folder_name(stem, res.get("controller"), autopilot))
+    if want == out:
+        return out
+    want.mkdir(parents=True, exist_ok=True)
+    for f in out.iterdir():
+        f.replace(want / f.name)
+    out.rmdir()
+    res["flight_dir"] = str(want)
+    return want
+
+
 def run_job(job: Job) -> dict[str, Any]:
     """One flight (runs in a worker process with --jobs): fly, measure, judge, write its folder."""
     wall0 = time.monotonic()
     out = Path(job.out_dir)
     out.mkdir(parents=True, exist_ok=True)
     res: dict[str, Any] = {"scenario": None, "file": job.scenario_path, "controller": job.controller,
-                           "personality": job.personality, "target": job.target, "flight_dir": str(out)}
+                           "personality": job.personality, "autopilot": None, "target": job.target,
+                           "target_kind": job.target_kind, "flight_dir": str(out)}
+
+    def write(r: dict[str, Any]) -> dict[str, Any]:
+        (Path(r["flight_dir"]) / "result.json").write_text(json.dumps(_plain(r), indent=2, default=str) + "\n")
+        return r
+
     try:
-        sc = load_scenario(job.scenario_path, validate=False)
-        if job.criteria_overrides or job.drop_criteria:
-            sc = with_criteria(sc, job.criteria_overrides or {}, job.drop_criteria, job.criteria_source)
-        personality = job.personality or sc.personality
-        res.update(scenario=sc.name, personality=personality)
+        sc0 = load_scenario(job.scenario_path, validate=False)
+        res["scenario"] = sc0.name
+        reason = not_applicable(sc0, job.target_kind)
+        if reason is not None:
+            res.update(status="not_applicable", reason=reason, checks=[], failures=[], metrics={},
+                       wall_time_s=time.monotonic() - wall0)
+            if job.target == "mock":
+                res.update(personality=job.personality or sc0.personality,
+                           autopilot=job.personality or sc0.personality)
+            return write(res)
         if job.target == "mock":
+            personality = job.personality or sc0.personality
+            sc = _judged(for_target(sc0, job.target_kind, personality), job)
+            res.update(personality=personality, autopilot=personality)
             check_configuration(sc, personality, job.controller)
             metrics, series = asyncio.run(_limited(_fly_mock(sc, job, personality), job.timeout_s))
         else:
-            metrics, series = asyncio.run(_limited(_fly_url(sc, job), job.timeout_s))
-            if sc.mock:
-                metrics["ignored"] = f"mock section not applied on a real target: {sorted(sc.mock)}"
+            settings, result, log, wall = asyncio.run(_limited(_fly_url(job, sc0), job.timeout_s))
+            res.update(personality=result.autopilot, autopilot=result.autopilot)
+            out = _relabel(out, result.autopilot, res)
+            sc = _judged(for_target(sc0, job.target_kind, result.autopilot), job)
+            metrics = flight_metrics_of(sc, settings, result, log, wall)
+            series = {k: np.asarray(v, dtype=float) for k, v in result.record.rows.items()}
     except TargetUnreachable:
         raise
     except (ConfigError, ValueError, RuntimeError, OSError) as exc:
         res.update(status="error", error=f"{type(exc).__name__}: {exc}", failures=[], checks=[], metrics={},
                    wall_time_s=time.monotonic() - wall0, traceback=traceback.format_exc(limit=6))
-        (out / "result.json").write_text(json.dumps(_plain(res), indent=2, default=str) + "\n")
-        return res
+        return write(res)
     res["controller"] = job.controller or metrics.get("variant")
-    checks = []
-    for c in sc.criteria:
-        ok, value, msg = c.check(metrics)
-        checks.append({"metric": c.metric, "criterion": c.describe(), "why": c.why, "passed": ok,
-                       "value": _plain(value), "message": msg})
+    res["judged_as"] = {"target_kind": sc.target_kind, "autopilot": sc.autopilot, "settle_tol_m": sc.settle_tol_m,
+                        "settle_why": sc.settle_why}
+    checks = judge(sc, metrics)
     failures = [c for c in checks if not c["passed"]]
     res.update(status="passed" if not failures else "failed", checks=checks, failures=failures,
                metrics=_plain({k: v for k, v in metrics.items() if k != "events"}),
                events=metrics.get("events", []), wall_time_s=time.monotonic() - wall0)
     if job.record and (out / "flight.mcap").exists():
-        res["recording"] = recording_check(out / "flight.mcap", sc.mission, res["metrics"].get("segments", []))
+        res["recording"] = recording_check(out / "flight.mcap", sc.mission, res["metrics"].get("segments", []),
+                                           sc.settle_tol_m)
     if series and job.save_series:
         np.savez_compressed(out / "series.npz", **series)
     if job.figures and series:
@@ -322,11 +461,28 @@ def run_job(job: Job) -> dict[str, Any]:
         if plots_available():
             figs = write_figures(series, out, title=f"({sc.name}, {res['controller']})")
             res["figures"] = [str(p.relative_to(out)) for p in figs]
-    (out / "result.json").write_text(json.dumps(_plain(res), indent=2, default=str) + "\n")
-    return res
+    return write(res)
 
 
-def recording_check(path: Path, mission: Mission, segments: list[dict[str, Any]]) -> dict[str, Any]:
+def _judged(sc: HilScenario, job: Job) -> HilScenario:
+    """*sc* (resolved for the flight's target) with a campaign's criteria changes on top."""
+    if job.criteria_overrides or job.drop_criteria:
+        return with_criteria(sc, job.criteria_overrides or {}, job.drop_criteria, job.criteria_source)
+    return sc
+
+
+def judge(sc: HilScenario, metrics: dict[str, Any]) -> list[dict[str, Any]]:
+    """Each criterion of *sc* checked against *metrics*: metric, criterion, why, passed, value, message."""
+    checks = []
+    for c in sc.criteria:
+        ok, value, msg = c.check(metrics)
+        checks.append({"metric": c.metric, "criterion": c.describe(), "why": c.why, "passed": ok,
+                       "value": _plain(value), "message": msg})
+    return checks
+
+
+def recording_check(path: Path, mission: Mission, segments: list[dict[str, Any]],
+                    settle_tol_m: float = SETTLE_TOL_M) -> dict[str, Any]:
     """The hover metrics recomputed from the flight's MCAP (:func:`offboard.recording.series.recording_series`)
     over the same segment windows as the live ones — a recording that does not hold the flight shows here."""
     from offboard.recording.series import recording_series
@@ -341,7 +497,7 @@ def recording_check(path: Path, mission: Mission, segments: list[dict[str, Any]]
             out.append(None)
             continue
         sm = hover_segment_metrics(series, seg.target_enu_m, seg.yaw_rad, live["t_start_s"], live["t_end_s"],
-                                   live["hold_window_s"][0])
+                                   live["hold_window_s"][0], settle_tol_m)
         out.append(_plain({k: sm.get(k) for k in ("settle_time_s", "rms_position_error_m",
                                                   "max_position_error_last_10s_m", "final_position_error_m")}))
     return {"file": path.name, "rows": len(series.get("t_s", ())), "segments": out}

@@ -14,26 +14,51 @@ A scenario is a mapping with these keys (any other key is an error naming the ke
 * ``criteria``: ``METRIC: {max: X, why: "…"}`` — each criterion has a ``why`` and one or more of
   ``max``, ``min`` (numbers; a list metric is judged by its largest / smallest element), ``equals``
   (a value), ``contains`` (a substring), ``one_of`` (a list of values). METRIC is a key of the flight's
-  metrics (:data:`METRICS`) or ``segments.N.KEY`` (:data:`SEGMENT_METRICS`).
+  metrics (:data:`METRICS`) or ``segments.N.KEY`` (:data:`SEGMENT_METRICS`). These apply to every
+  target kind;
+* ``targets``: per target kind (:data:`TARGET_KINDS`: ``mock`` the bundled mock, ``sitl`` a simulator
+  behind a URL, ``vehicle`` a real vehicle), a layer over ``criteria``:
+  ``criteria`` (replacing the criterion on the same metric, or added), ``drop_criteria``
+  (``METRIC: "why it does not apply"``), ``settle_tol_m`` (the settle band, m: see
+  ``config/scenarios/target-kinds.yaml`` for the defaults), ``not_applicable`` ("why": the scenario
+  is not flown on this kind), and per autopilot (``px4``, ``ardupilot``: the mock's personality, or the
+  autopilot detected behind the URL) a further layer with ``criteria``, ``drop_criteria``,
+  ``settle_tol_m``. :func:`for_target` resolves them: common → kind → autopilot.
+
+A scenario with a ``mock`` section needs the mock's injection (disturbance, wind, payload, link faults,
+vehicle or plant changes), which a URL target cannot do: it is *not applicable* on the kinds ``sitl``
+and ``vehicle`` (:func:`not_applicable`), reported as such, never flown nor failed there; a criterion on
+a metric that needs the mock's truth (:data:`MOCK_ONLY_METRICS`) may only apply to kind ``mock``.
 
 The ``mock`` and ``offboard`` sections are checked at load time by building the mock's configuration,
-the daemon's settings and the controller, so their errors name the scenario file too.
+the daemon's settings and the controller, and every (kind, autopilot) resolution of the criteria is
+built, so their errors name the scenario file and the key too.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import difflib
+import functools
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from offboard.conf import CONFIG_DIR, ConfigError, Layers, build, read_yaml
 from offboard.daemon.mission import Mission, load_mission
-from offboard.metrics import EVENT_RESPONSE_KEYS
+from offboard.metrics import EVENT_RESPONSE_KEYS, SETTLE_TOL_M
 
 HIL_DIR = CONFIG_DIR / "scenarios" / "hil"
-TOP_KEYS = ("name", "description", "personality", "mission", "mock", "offboard", "criteria")
+TARGET_KINDS_FILE = CONFIG_DIR / "scenarios" / "target-kinds.yaml"
+TOP_KEYS = ("name", "description", "personality", "mission", "mock", "offboard", "criteria", "targets")
+#: Target kinds: ``mock`` the bundled mock (lockstep, its truth known), ``sitl`` a simulator behind a URL,
+#: ``vehicle`` a real vehicle behind a URL.
+TARGET_KINDS = ("mock", "sitl", "vehicle")
+AUTOPILOTS = ("px4", "ardupilot")
+LAYER_KEYS = ("criteria", "drop_criteria", "settle_tol_m")
+TARGET_KEYS = (*LAYER_KEYS, "not_applicable", *AUTOPILOTS)
 HARNESS_MOCK_KEYS = ("personality", "link", "time")
 CRITERION_KEYS = ("why", "max", "min", "equals", "contains", "one_of")
 
@@ -56,13 +81,25 @@ METRICS: tuple[str, ...] = (
     "handover_confirmed", "failsafe_count", "failsafes",
     # the response to a payload change (mock only; None without one)
     *(f"payload_{k}" for k in EVENT_RESPONSE_KEYS),
+    # body-rate effort and saturation share over the mission (take-off done → last segment done)
+    "rate_saturation_fraction", "mission_rate_effort_rms_rad_s", "mission_rate_saturation_fraction",
+    # the worst hover hold's steady offset and its wander about it
+    "hover_offset_worst_m", "hover_rms_about_mean_worst_m",
 )
+#: Metrics that need the mock's truth, with the reason they are unavailable on a URL target.
+MOCK_ONLY_METRICS: dict[str, str] = {
+    "disturbance_estimate_rms_error": "needs the true disturbance, which only the mock knows",
+    "disturbance_estimate_max_error": "needs the true disturbance, which only the mock knows",
+    "ndo_max_abs_error_after_5s": "needs the true disturbance, which only the mock knows",
+    **{f"payload_{k}": "a payload change is the mock's injection" for k in EVENT_RESPONSE_KEYS},
+}
 SEGMENT_METRICS: tuple[str, ...] = (
     "kind", "flown", "completed", "t_start_s", "t_end_s", "hold_window_s", "step_m", "settle_time_s", "overshoot_m",
     "overshoot_pct",
     "rms_position_error_m", "max_position_error_last_10s_m", "final_position_error_m", "final_yaw_error_rad",
     "rms_tracking_error_m", "max_tracking_error_m", "max_speed_m_s", "steady_after_s", "rms_tracking_error_steady_m",
-    "max_tracking_error_steady_m",
+    "max_tracking_error_steady_m", "settle_tol_m", "mean_offset_m", "rms_about_mean_m", "rate_effort_rms_rad_s",
+    "rate_saturation_fraction",
 )
 
 
@@ -141,6 +178,23 @@ def metric_value(metrics: dict[str, Any], dotted: str) -> Any:
 
 
 @dataclass(frozen=True)
+class TargetLayer:
+    """One layer of ``targets`` (a kind's, or an autopilot's on a kind), as written (checked at load)."""
+
+    where: str  #: its key path, e.g. ``targets.sitl.px4``
+    criteria: dict[str, Any] = field(default_factory=dict)
+    drop_criteria: dict[str, str] = field(default_factory=dict)
+    settle_tol_m: float | None = None
+
+
+@dataclass(frozen=True)
+class TargetSpec:
+    layer: TargetLayer
+    not_applicable: str | None = None
+    autopilots: dict[str, TargetLayer] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
 class HilScenario:
     name: str
     path: str
@@ -151,7 +205,14 @@ class HilScenario:
     personality: str = "px4"
     mock: dict[str, Any] = field(default_factory=dict)
     offboard: dict[str, Any] = field(default_factory=dict)
+    #: The criteria: as loaded, those for every target kind; after :func:`for_target`, the resolved ones.
     criteria: tuple[Criterion, ...] = ()
+    targets: dict[str, TargetSpec] = field(default_factory=dict)
+    #: Set by :func:`for_target`: what the criteria were resolved for, and the settle band (m) with its why.
+    target_kind: str | None = None
+    autopilot: str | None = None
+    settle_tol_m: float = SETTLE_TOL_M
+    settle_why: str = "the default settle band (offboard.metrics.SETTLE_TOL_M)"
 
     @property
     def stem(self) -> str:
@@ -168,8 +229,8 @@ def _unknown(path: Path, where: str, key: str, known: tuple[str, ...]) -> Config
     return _err(path, f"{where}{key}", f"unknown key {key!r}{hint}")
 
 
-def _criterion(path: Path, metric: str, spec: Any, mission: Mission) -> Criterion:
-    where = f"criteria.{metric}"
+def _criterion(path: Path, metric: str, spec: Any, mission: Mission, prefix: str = "") -> Criterion:
+    where = f"{prefix}criteria.{metric}"
     parts = metric.split(".")
     if parts[0] == "segments":
         if len(parts) != 3 or not parts[1].isdigit():
@@ -178,7 +239,7 @@ def _criterion(path: Path, metric: str, spec: Any, mission: Mission) -> Criterio
             n = len(mission.segments)
             raise _err(path, where, f"the mission has {n} segments (0..{n - 1})")
         if parts[2] not in SEGMENT_METRICS:
-            raise _unknown(path, f"criteria.segments.{parts[1]}.", parts[2], SEGMENT_METRICS)
+            raise _unknown(path, f"{prefix}criteria.segments.{parts[1]}.", parts[2], SEGMENT_METRICS)
     elif metric not in METRICS:
         close = difflib.get_close_matches(metric, list(METRICS), n=1)
         hint = f" (did you mean {close[0]!r}?)" if close else " (see offboard/hil/scenario.py METRICS)"
@@ -271,10 +332,191 @@ def load_scenario(path: str | Path, validate: bool = True) -> HilScenario:
     criteria = tuple(_criterion(p, str(k), v, mission) for k, v in crit.items())
     sc = HilScenario(name=name, path=str(p), mission=mission, mission_ref=ref, description=description,
                      personality=personality, mock=sections["mock"], offboard=sections["offboard"],
-                     criteria=criteria)
+                     criteria=criteria, targets=_targets(p, data.get("targets"), mission))
+    _check_targets(sc)
     if validate:
         check_configuration(sc)
     return sc
+
+
+def _number(path: Path, where: str, v: Any, positive: bool = False) -> float:
+    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+        raise _err(path, where, f"expected a number, got {v!r}")
+    if positive and v <= 0:
+        raise _err(path, where, f"must be > 0, got {v!r}")
+    return float(v)
+
+
+def _drop_map(path: Path, where: str, raw: Any) -> dict[str, str]:
+    if not isinstance(raw, dict):
+        raise _err(path, where, f'expected a mapping METRIC: "why it does not apply", got {raw!r}')
+    for k, v in raw.items():
+        if not isinstance(v, str) or not v.strip():
+            raise _err(path, f"{where}.{k}", "give the reason the criterion does not apply (a string)")
+    return {str(k): v.strip() for k, v in raw.items()}
+
+
+def _layer(path: Path, where: str, raw: Any, allowed: tuple[str, ...], mission: Mission) -> TargetLayer:
+    if not isinstance(raw, dict):
+        raise _err(path, where, f"expected a mapping with {', '.join(allowed)}, got {raw!r}")
+    for key in raw:
+        if key not in allowed:
+            raise _unknown(path, f"{where}.", str(key), allowed)
+    crit = raw.get("criteria") or {}
+    if not isinstance(crit, dict):
+        raise _err(path, f"{where}.criteria", f"expected a mapping METRIC: {{max: ..., why: ...}}, got {crit!r}")
+    for k, v in crit.items():
+        _criterion(path, str(k), v, mission, prefix=f"{where}.")  # checked here, built when resolved
+    tol = raw.get("settle_tol_m")
+    return TargetLayer(where=where, criteria={str(k): v for k, v in crit.items()},
+                       drop_criteria=_drop_map(path, f"{where}.drop_criteria", raw.get("drop_criteria") or {}),
+                       settle_tol_m=None if tol is None else _number(path, f"{where}.settle_tol_m", tol, True))
+
+
+def _targets(path: Path, raw: Any, mission: Mission) -> dict[str, TargetSpec]:
+    if raw is None:
+        return {}
+    if not isinstance(raw, dict):
+        raise _err(path, "targets", f"expected a mapping of target kinds ({', '.join(TARGET_KINDS)}), got {raw!r}")
+    out = {}
+    for kind, spec in raw.items():
+        if kind not in TARGET_KINDS:
+            raise _unknown(path, "targets.", str(kind), TARGET_KINDS)
+        where = f"targets.{kind}"
+        layer = _layer(path, where, spec, TARGET_KEYS, mission)
+        na = spec.get("not_applicable")
+        if na is not None:
+            if not isinstance(na, str) or not na.strip():
+                raise _err(path, f"{where}.not_applicable", "give the reason (a string)")
+            others = sorted(k for k in spec if k != "not_applicable")
+            if others:
+                raise _err(path, f"{where}.{others[0]}", "the scenario is not applicable on this kind "
+                                                         "(not_applicable): nothing here would be judged")
+        autopilots = {a: _layer(path, f"{where}.{a}", spec[a], LAYER_KEYS, mission) for a in AUTOPILOTS if a in spec}
+        out[str(kind)] = TargetSpec(layer=layer, not_applicable=na.strip() if na else None, autopilots=autopilots)
+    return out
+
+
+def not_applicable(sc: HilScenario, kind: str) -> str | None:
+    """Why *sc* is not flown on target kind *kind* (None: it is): its ``targets.KIND.not_applicable``, or,
+    on ``sitl`` and ``vehicle``, a ``mock`` section (the mock's injection, which a URL target cannot do)."""
+    spec = sc.targets.get(kind)
+    if spec is not None and spec.not_applicable:
+        return spec.not_applicable
+    if kind != "mock" and sc.mock:
+        return (f"needs the mock's injection ({', '.join(sorted(sc.mock))}), which a {kind} target "
+                "behind a URL cannot do")
+    return None
+
+
+def _check_targets(sc: HilScenario) -> None:
+    """Every (kind, autopilot) resolution builds; kinds where the scenario is not applicable carry no layer;
+    no criterion needing the mock's truth applies off the mock."""
+    p = Path(sc.path)
+    for kind in TARGET_KINDS:
+        reason = not_applicable(sc, kind)
+        spec = sc.targets.get(kind)
+        if reason is not None:
+            if spec is not None and not spec.not_applicable:
+                raise _err(p, f"targets.{kind}", f"the scenario is not applicable on {kind} ({reason}): "
+                                                 "criteria here would never be judged")
+            continue
+        for autopilot in AUTOPILOTS:
+            resolved = for_target(sc, kind, autopilot)
+            if kind != "mock":
+                for c in resolved.criteria:
+                    if c.metric in MOCK_ONLY_METRICS:
+                        raise _err(p, _source_key(sc, kind, autopilot, c.metric),
+                                   f"{c.metric} {MOCK_ONLY_METRICS[c.metric]}: such a criterion applies to kind "
+                                   "mock only (put it under targets.mock)")
+
+
+def _source_key(sc: HilScenario, kind: str, autopilot: str, metric: str) -> str:
+    """The key path where the criterion on *metric* that applies to (*kind*, *autopilot*) is written."""
+    spec = sc.targets.get(kind)
+    if spec is not None:
+        for layer in (spec.autopilots.get(autopilot), spec.layer):
+            if layer is not None and metric in layer.criteria:
+                return f"{layer.where}.criteria.{metric}"
+    return f"criteria.{metric}"
+
+
+@functools.cache
+def target_defaults() -> dict[str, dict[str, tuple[float, str]]]:
+    """``config/scenarios/target-kinds.yaml``: the default settle band (m, why) per kind and autopilot
+    (key ``""``: the kind's own)."""
+    p = TARGET_KINDS_FILE
+    data = read_yaml(p)
+    out: dict[str, dict[str, tuple[float, str]]] = {}
+
+    def band(where: str, raw: Any) -> tuple[float, str]:
+        why = raw.get("why")
+        if not isinstance(why, str) or not why.strip():
+            raise _err(p, f"{where}.why", "every settle band needs a why (a string)")
+        return _number(p, f"{where}.settle_tol_m", raw.get("settle_tol_m"), True), why.strip()
+
+    for kind, raw in data.items():
+        if kind not in TARGET_KINDS:
+            raise _unknown(p, "", str(kind), TARGET_KINDS)
+        if not isinstance(raw, dict):
+            raise _err(p, kind, f"expected a mapping, got {raw!r}")
+        out[kind] = {}
+        for key, v in raw.items():
+            if key not in ("settle_tol_m", "why", *AUTOPILOTS):
+                raise _unknown(p, f"{kind}.", str(key), ("settle_tol_m", "why", *AUTOPILOTS))
+            if key in AUTOPILOTS:
+                if not isinstance(v, dict):
+                    raise _err(p, f"{kind}.{key}", f"expected a mapping {{settle_tol_m: ..., why: ...}}, got {v!r}")
+                for k2 in v:
+                    if k2 not in ("settle_tol_m", "why"):
+                        raise _unknown(p, f"{kind}.{key}.", str(k2), ("settle_tol_m", "why"))
+                out[kind][key] = band(f"{kind}.{key}", v)
+        if "settle_tol_m" in raw:
+            out[kind][""] = band(kind, raw)
+    return out
+
+
+def for_target(sc: HilScenario, kind: str, autopilot: str | None) -> HilScenario:
+    """*sc* with its criteria resolved for target kind *kind* and *autopilot* (None: not known, the kind's
+    layer only): the common criteria, then ``targets.KIND``, then ``targets.KIND.AUTOPILOT`` (each replacing
+    the criterion on the same metric, adding, dropping); the settle band from the same layers, else
+    ``config/scenarios/target-kinds.yaml``, else 5 cm."""
+    if kind not in TARGET_KINDS:
+        raise ConfigError(f"target kind {kind!r}: not one of {list(TARGET_KINDS)}")
+    p = Path(sc.path)
+    spec = sc.targets.get(kind)
+    layers = [] if spec is None else [spec.layer, *([spec.autopilots[autopilot]] if autopilot in spec.autopilots
+                                                   else [])]
+    criteria = sc.criteria
+    tol, why = SETTLE_TOL_M, "the default settle band (offboard.metrics.SETTLE_TOL_M)"
+    defaults = target_defaults().get(kind, {})
+    for key in ("", autopilot or ""):
+        if key in defaults:
+            tol, why = defaults[key][0], f"{defaults[key][1]} ({TARGET_KINDS_FILE.name})"
+    for layer in layers:
+        criteria = _layered(criteria, layer.criteria, layer.drop_criteria, p, f"{layer.where}.", sc.mission,
+                            sc.stem)
+        if layer.settle_tol_m is not None:
+            tol, why = layer.settle_tol_m, f"{layer.where}.settle_tol_m of {p.name}"
+    if not criteria:
+        raise _err(p, f"targets.{kind}", "no criterion left to judge a flight by")
+    return dataclasses.replace(sc, criteria=criteria, target_kind=kind, autopilot=autopilot, settle_tol_m=tol,
+                               settle_why=why)
+
+
+def _layered(criteria: tuple[Criterion, ...], overrides: dict[str, Any], drop: Iterable[str], path: Path,
+             prefix: str, mission: Mission, stem: str) -> tuple[Criterion, ...]:
+    """*criteria* with those of *overrides* replacing the one on the same metric or added, and without those
+    on the metrics in *drop* (each must exist); errors name *path* and the key under *prefix*."""
+    known = {c.metric for c in criteria}
+    drop = tuple(drop)
+    for metric in drop:
+        if metric not in known:
+            raise _err(path, f"{prefix}drop_criteria.{metric}",
+                       f"scenario {stem!r} has no criterion on {metric!r} (it has: {', '.join(sorted(known))})")
+    new = {str(k): _criterion(path, str(k), v, mission, prefix=prefix) for k, v in overrides.items()}
+    kept = [new.pop(c.metric, c) for c in criteria if c.metric not in drop]
+    return (*kept, *new.values())
 
 
 def check_configuration(sc: HilScenario, personality: str | None = None, controller: str | None = None) -> None:
@@ -323,17 +565,7 @@ def with_criteria(sc: HilScenario, overrides: dict[str, Any], drop: tuple[str, .
     """*sc* with the criteria of *overrides* (``METRIC: {max: …, why: …}``, replacing the scenario's
     criterion on the same metric or adding one) and without those on the metrics in *drop*; errors
     name *source* (e.g. a campaign spec)."""
-    import dataclasses
-
-    src = Path(source)
-    known = {c.metric for c in sc.criteria}
-    for metric in drop:
-        if metric not in known:
-            raise _err(src, f"drop_criteria.{metric}",
-                       f"scenario {sc.stem!r} has no criterion on {metric!r} (it has: {', '.join(sorted(known))})")
-    new = {str(k): _criterion(src, str(k), v, sc.mission) for k, v in overrides.items()}
-    kept = [new.pop(c.metric, c) for c in sc.criteria if c.metric not in drop]
-    criteria = (*kept, *new.values())
+    criteria = _layered(sc.criteria, overrides, drop, Path(source), "", sc.mission, sc.stem)
     if not criteria:
-        raise _err(src, "drop_criteria", "no criterion left to judge a flight by")
-    return dataclasses.replace(sc, criteria=tuple(criteria))
+        raise _err(Path(source), "drop_criteria", "no criterion left to judge a flight by")
+    return dataclasses.replace(sc, criteria=criteria)

@@ -8,7 +8,20 @@ offboard:
     model: {hover_throttle: 0.375}
 criteria:
   mission_complete: {equals: true, why: "the point was reached and held"}
-  settle_time_s: {max: 15.0, why: "the daemon issue's settle bound"}
-  rms_position_error_m: {max: 0.03, why: "the daemon issue's 3 cm bound: the observer absorbs the thrust-map error"}
+  settle_time_s: {max: 15.0, why: "the daemon issue's settle bound, within the target kind's settle band (config/scenarios/target-kinds.yaml)"}
   max_commanded_tilt_rad: {max: 0.5237, why: "the 30 deg tilt limit is never commanded past"}
   landed: {equals: true, why: "the flight ends on the ground"}
+targets:
+  mock:
+    criteria:
+      rms_position_error_m: {max: 0.03, why: "the daemon issue's 3 cm bound: the observer absorbs the thrust-map error"}
+  sitl:
+    px4:
+      criteria:
+        rms_position_error_m: {max: 0.15, why: "the PX4 SIH hover band (takeoff-hover: issue 11's 0.10 m with room for the EKF's wander): the absorbed thrust-map error must not show above it"}
+    ardupilot:
+      criteria:
+        rms_position_error_m: {max: 0.03, why: "the daemon issue's 3 cm bound, as on the mock: ArduCopter's EKF adds mm"}
+  vehicle:
+    criteria:
+      rms_position_error_m: {max: 0.5, why: "the vehicle hover band (takeoff-hover): a real GPS-aided EKF plus wind, uncalibrated"}
