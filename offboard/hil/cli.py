@@ -163,7 +163,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     def progress(done: int, total: int, r: dict[str, Any]) -> None:
         status, detail = status_text(r)
-        where = r.get("autopilot") or r.get("personality") or "?"
+        where = r.get("autopilot") or r.get("personality") or r.get("target_kind")
         print(f"[{done}/{total}] {r.get('scenario')} × {r.get('controller')} ({where}): {status} "
               f"in {r.get('wall_time_s', 0.0):.1f} s{detail}", file=sys.stderr, flush=True)
 
@@ -190,8 +190,15 @@ def cmd_run(args: argparse.Namespace) -> int:
 def cmd_judge(args: argparse.Namespace) -> int:
     from offboard.hil.judge import judge_recording
     from offboard.hil.report import write_junit, write_report, write_results
+    from offboard.recording.reader import LogError
 
-    res = judge_recording(args.flight, args.scenario, kind=args.target_kind, mission=args.mission)
+    try:
+        res = judge_recording(args.flight, args.scenario, kind=args.target_kind, mission=args.mission)
+    except LogError as exc:
+        print(f"offboard: error: {exc}", file=sys.stderr)
+        return 2
+    for problem in res.get("recording_problems", []):
+        print(f"offboard: warning: {problem}", file=sys.stderr)
     status, detail = status_text(res)
     m = res.get("metrics") or {}
     print(f"{res['scenario']} × {res.get('controller')} ({res.get('autopilot')}, judged as {res['target_kind']}) "

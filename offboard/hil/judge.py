@@ -56,24 +56,31 @@ class RecordedFlight:
     metadata: dict[str, str]
     #: The bundled mock's configuration (JSON metadata of a mock flight), else None.
     mock_config: dict[str, Any] | None
+    #: What the reader found damaged (a truncated file, a bad chunk): judged on what could be read.
+    problems: list[str]
 
 
 def _series(path: Path) -> tuple[dict[str, np.ndarray], McapRecording]:
     """The recording's per-step series (:func:`offboard.recording.series.recording_series`) with the columns of
     the daemon's live record that the recording holds elsewhere: the mission's reference (``target_*``), and
-    ``flying`` (the law steps only while flying, so every step row is)."""
+    ``flying`` (the phase of the tick each step belongs to: the law also holds the point while a hand-over is
+    negotiated, and those steps are not the flight's)."""
     series, rec = recording_series(path)
     if not series or "u1_n" not in series:
         raise LogError(f"{path}: no /control/signals: the law never flew in this recording")
-    ref: dict[str, list[float]] = {"target_x": [], "target_y": [], "target_z": [], "target_yaw": []}
-    for m in rec.messages(("/control/signals",)):
+    cols: dict[str, list[float]] = {"target_x": [], "target_y": [], "target_z": [], "target_yaw": [], "flying": []}
+    phase = ""
+    for m in rec.messages(("/daemon/tick", "/control/signals")):
+        if m.topic == "/daemon/tick":
+            phase = str(m.data.get("phase", ""))
+            continue
         r = (m.data.get("reference") or {})
         p = r.get("pos_enu_m") or {}
         for k, v in (("target_x", p.get("x")), ("target_y", p.get("y")), ("target_z", p.get("z")),
                      ("target_yaw", r.get("yaw_rad"))):
-            ref[k].append(np.nan if v is None else float(v))
-    series.update({k: np.asarray(v, dtype=float) for k, v in ref.items()})
-    series["flying"] = np.ones_like(series["t_s"])
+            cols[k].append(np.nan if v is None else float(v))
+        cols["flying"].append(1.0 if phase == "flying" else 0.0)
+    series.update({k: np.asarray(v, dtype=float) for k, v in cols.items()})
     return series, rec
 
 
@@ -144,7 +151,7 @@ def read_flight(path: str | Path) -> RecordedFlight:
             mock_cfg = json.loads(meta["mock_config"])
         except ValueError:
             mock_cfg = None
-    return RecordedFlight(result, mission_log, settings, meta, mock_cfg)
+    return RecordedFlight(result, mission_log, settings, meta, mock_cfg, list(rec.problems))
 
 
 def _mission(flight: RecordedFlight, scenario_mission: Mission, given: str | None,
@@ -184,6 +191,7 @@ def judge_recording(path: str | Path, scenario: str, kind: str | None = None,
     autopilot = flight.result.autopilot
     target = flight.metadata.get("target") or flight.metadata.get("url") or ("mock" if is_mock else None)
     res: dict[str, Any] = {"scenario": sc0.name, "file": str(sc_path), "recording": str(p),
+                           "recording_problems": flight.problems,
                            "controller": flight.settings.controller.variant, "personality": autopilot,
                            "autopilot": autopilot, "target": target, "target_kind": kind, "flight_dir": str(p.parent)}
     reason = not_applicable(sc0, kind)
@@ -207,6 +215,9 @@ def judge_recording(path: str | Path, scenario: str, kind: str | None = None,
         d_true = true_disturbance(models, t)
         payload_times = [float(e["t_s"]) for e in cfg.get("payload") or []]
     m = flight_metrics_of(sc, flight.settings, flight.result, flight.mission_log, None, d_true, payload_times)
+    if is_mock:  # the mock boots with the flight: its clock at the last event is the flight's simulated time
+        m["sim_time_s"] = max((t for t, _ in flight.result.events), default=None)
+        m["unavailable"].pop("sim_time_s", None)
     m["unavailable"].update(WALL_CLOCK_METRICS)
     for key in WALL_CLOCK_METRICS:
         m[key] = None

@@ -177,8 +177,10 @@ def write_report(results: list[dict[str, Any]], out: Path, meta: dict[str, Any],
         m = r.get("metrics") or {}
         lines.append(f"Stop: {m.get('law_stop_reason')}; hand-over: {m.get('handover_mode')} "
                      f"({'confirmed' if m.get('handover_confirmed') else 'not confirmed'}); "
-                     f"failsafes: {m.get('failsafe_count')}; simulated {_num(m.get('sim_time_s'), 1, 1)} s "
-                     f"in {_num(r.get('wall_time_s'), 1, 1)} s. Folder `{rel}/`.")
+                     f"failsafes: {m.get('failsafe_count')}; "
+                     + (f"simulated {_num(m.get('sim_time_s'), 1, 1)} s" if m.get("sim_time_s") is not None else
+                        f"flying {_num(m.get('flying_time_s'), 1, 1)} s")
+                     + f" in {_num(r.get('wall_time_s'), 1, 1)} s. Folder `{rel}/`.")
         lines.append("")
         judged = r.get("judged_as") or {}
         if judged:

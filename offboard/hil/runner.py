@@ -279,7 +279,6 @@ def flight_metrics_of(sc: HilScenario, settings: Any, result: DaemonResult, miss
     if d_true is not None:
         series.update({f"d_{c}": v for c, v in d_true.items()})
         result.record.rows.update({f"d_{c}": list(v) for c, v in d_true.items()})
-    end_s = max((t for t, _ in result.events), default=None)
     base: dict[str, Any] = {
         "scenario": sc.name, "personality": result.autopilot, "autopilot": result.autopilot,
         "variant": settings.controller.variant, "ok": result.ok, "reason": result.reason,
@@ -287,13 +286,14 @@ def flight_metrics_of(sc: HilScenario, settings: Any, result: DaemonResult, miss
         "loop_rate_hz": result.loop.get("loop_rate_hz"), "loop_rate_wall_hz": result.loop.get("loop_rate_hz"),
         "latency_p50_ms": result.loop.get("latency_p50_ms"), "latency_p99_ms": result.loop.get("latency_p99_ms"),
         "mode_changes": result.modes, "landed": result.landed, "disarmed": result.disarmed,
-        # the vehicle's clock at the end of the flight (as the mock's sim_time_s: its clock at the end)
-        "sim_time_s": end_s, "wall_time_s": wall_time_s,
+        "sim_time_s": None, "wall_time_s": wall_time_s,
         "events": [f"{t:.3f} {e}" for t, e in result.events]}
     base.update(first_hover_metrics(series, sc.mission, result.offboard_start_s, settings, d_true, sc.settle_tol_m))
     m = hil_metrics(base, result, sc.mission, mission_log, _max_rates(settings), _has_observer(settings),
                     statustext_failsafes(result.events), sc.settle_tol_m)
-    unavailable: dict[str, str] = {}
+    # A URL target's clock counts from its own boot, before this flight (flying_time_s is the flight's).
+    unavailable: dict[str, str] = {"sim_time_s": "the target's clock runs from its own boot, not from this flight's "
+                                                 "start (see flying_time_s)"}
     if payload_times_s is not None:
         m.update(payload_response(m, series, payload_times_s))
     for key, why in MOCK_ONLY_METRICS.items():
