@@ -390,12 +390,14 @@ def test_real_time_flights_over_udp_against_sitl_mock(tmp_path: Path) -> None:
         names = {c.get("name") for c in _junit_cases(out / "junit.xml")}
         assert f"rt-takeoff-hover[robust-{pers}-sitl]" in names
         assert any(n and n.startswith("wind-gusts[robust-") for n in names)
-        # the recording of a real-time URL flight, judged alone (its mission is in it), gives the live metrics
+        # the recording of a real-time URL flight, judged alone (its mission is in it), gives the live metrics (on a
+        # real link the law steps at the tick's time, which the recording keeps)
         again = judge_recording(Path(r["flight_dir"]) / "flight.mcap", str(scenario))
         assert again["status"] == "passed" and again["autopilot"] == pers and again["target_kind"] == "sitl"
-        for key in ("hover_rms_error_worst_m", "max_commanded_tilt_rad", "mission_rate_effort_rms_rad_s",
-                    "rate_saturation_fraction", "hover_settle_worst_s"):
-            assert again["metrics"][key] == pytest.approx(m[key], rel=0.02, abs=2e-3), (pers, key)
+        for key in ("hover_rms_error_worst_m", "hover_offset_worst_m", "max_commanded_tilt_rad", "hover_settle_worst_s",
+                    "mission_rate_effort_rms_rad_s", "rate_saturation_fraction", "rms_position_error_m",
+                    "settle_time_s", "thrust_effort_rms", "max_tilt_rad", "landed", "disarmed"):
+            assert again["metrics"][key] == pytest.approx(m[key], rel=1e-9, abs=1e-12), (pers, key)
 
 
 SITL_URL_ENV = "OFFBOARD_HIL_SITL_URL"
