@@ -207,8 +207,11 @@ def cmd_judge(args: argparse.Namespace) -> int:
         print(f"  {'✔' if c['passed'] else '✘'} {c['message']}  (why: {c['why']})")
     for note in res.get("notes", []):
         print(f"  note: {note}")
-    if m.get("unavailable"):
-        print(f"  unavailable from a recording of this target: {', '.join(sorted(m['unavailable']))}")
+    by_why: dict[str, list[str]] = {}
+    for key, why in (m.get("unavailable") or {}).items():
+        by_why.setdefault(why, []).append(key)
+    for why, keys in by_why.items():
+        print(f"  unavailable: {', '.join(keys)} — {why}")
     if args.out:
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)

@@ -119,8 +119,9 @@ def write_report(results: list[dict[str, Any]], out: Path, meta: dict[str, Any],
     na = f", {n['not_applicable']} not applicable (not flown)" if n["not_applicable"] else ""
     autopilots = sorted({str(r.get("autopilot")) for r in results if r.get("autopilot")})
     lines.append(f"{n['passed']} of {n['flown']} flights passed{na} — target `{meta.get('target')}` "
-                 f"(kind {meta.get('target_kind', 'mock')}; autopilot {', '.join(autopilots) or 'unknown'}), "
-                 f"{meta.get('wall_time_s', 0.0):.1f} s wall, {meta.get('started', '')}.")
+                 f"(kind {meta.get('target_kind', 'mock')}; autopilot {', '.join(autopilots) or 'unknown'})"
+                 + (f", {meta.get('wall_time_s', 0.0):.1f} s wall, {meta['started']}." if meta.get("started")
+                    else ", judged from the recording."))
     lines.append("")
     # Pivot: scenario × controller.
     controllers = list(dict.fromkeys(str(r.get("controller")) for r in results))
@@ -180,7 +181,8 @@ def write_report(results: list[dict[str, Any]], out: Path, meta: dict[str, Any],
                      f"failsafes: {m.get('failsafe_count')}; "
                      + (f"simulated {_num(m.get('sim_time_s'), 1, 1)} s" if m.get("sim_time_s") is not None else
                         f"flying {_num(m.get('flying_time_s'), 1, 1)} s")
-                     + f" in {_num(r.get('wall_time_s'), 1, 1)} s. Folder `{rel}/`.")
+                     + (f" in {_num(r.get('wall_time_s'), 1, 1)} s. Folder `{rel}/`." if not r.get("recording")
+                        or not isinstance(r["recording"], str) else f". Recording `{r['recording']}`."))
         lines.append("")
         judged = r.get("judged_as") or {}
         if judged:
