@@ -313,7 +313,7 @@ class ArduPilot(Autopilot):
             self.guided_sub = "angle"
             self.enter_task("angle", self.veh.t_us)
             self._z_target = self.nav.pos_ned_m[2]
-            # AC_AttitudeControl starts its targets from where the vehicle is.
+            # AC_AttitudeControl starts its targets from where the vehicle is (by its estimate).
             self._att_target = self.nav.q_ned_frd
             self._rate_target = self.nav.omega_frd_rad_s
         if self._angle_use_thrust and not use_thrust:

@@ -328,7 +328,7 @@ class Px4(Autopilot):
         if self.phys.landed:
             return 0
         p = self.params
-        x, y, z = self.phys.pos_ned_m
+        x, y, z = self.nav.pos_ned_m  # PX4's estimate
         dist, height = math.hypot(x, y), -z
         climb = 0.0
         if dist > float(p["RTL_MIN_DIST"].value):

@@ -37,10 +37,10 @@ def free_port(kind: int = socket.SOCK_DGRAM) -> int:
 
 
 def mock_config(personality: str = "px4", sets: Sequence[str] = (), speedup: float = 1e9,
-                udp: bool = True, tcp: bool = False, estimator: str = "ideal",
-                vehicle: str | None = None) -> tuple[MockConfig, int, int]:
+                udp: bool = True, tcp: bool = False, vehicle: str | None = None,
+                estimator: str = "ideal") -> tuple[MockConfig, int, int]:
     """(config, vehicle port, client port) with UDP (and/or TCP) on fresh ports; *vehicle* None:
-    the personality's default vehicle (its SITL airframe).
+    the personality's default vehicle.
 
     UDP: the vehicle listens on the first port and sends to the second (PX4 style). TCP: the
     vehicle serves on the first port (the second is unused). *estimator* is the estimator model
