@@ -21,7 +21,7 @@ from offboard.cli import main
 from offboard.conf import ConfigError
 from offboard.hil.judge import judge_recording
 from offboard.hil.runner import statustext_failsafes
-from offboard.hil.scenario import HIL_DIR, for_target, load_scenario, not_applicable
+from offboard.hil.scenario import HIL_DIR, MOCK_SETUP_KEYS, for_target, load_scenario, not_applicable
 from offboard.metrics import effort_metrics, hover_segment_metrics
 from sitl_mock.testing import free_port
 
@@ -133,7 +133,9 @@ def test_mock_injection_scenarios_are_not_applicable_off_the_mock() -> None:
             reason = not_applicable(sc, kind)
             assert (reason is not None) == (sc.name in injected), (sc.name, kind)
             if reason:
-                assert "mock's injection" in reason and all(k in reason for k in sc.mock)
+                assert "mock's injection" in reason
+                listed = reason.split("injection (", 1)[1].split(")", 1)[0].split(", ")
+                assert sorted(listed) == sorted(k for k in sc.mock if k not in MOCK_SETUP_KEYS), (reason, sc.mock)
     # every scenario flown off the mock says its sitl criteria and their why
     for p in sorted(HIL_DIR.glob("*.yaml")):
         sc = load_scenario(p, validate=False)

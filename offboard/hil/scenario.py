@@ -25,9 +25,12 @@ A scenario is a mapping with these keys (any other key is an error naming the ke
   autopilot detected behind the URL) a further layer with ``criteria``, ``drop_criteria``,
   ``settle_tol_m``. :func:`for_target` resolves them: common → kind → autopilot.
 
-A scenario with a ``mock`` section needs the mock's injection (disturbance, wind, payload, link faults,
-vehicle or plant changes), which a URL target cannot do: it is *not applicable* on the kinds ``sitl``
-and ``vehicle`` (:func:`not_applicable`), reported as such, never flown nor failed there; a criterion on
+A scenario whose ``mock`` section injects something (disturbance, wind, payload, link faults, plant
+changes) needs what a URL target cannot do: it is *not applicable* on the kinds ``sitl`` and
+``vehicle`` (:func:`not_applicable`); the keys that only choose *which* mock flies (``vehicle``: its
+airframe, ``estimator``: truth or an EKF-like estimate, :data:`MOCK_SETUP_KEYS`) inject nothing — a
+real target brings its own airframe and estimator — so they do not make a scenario mock-only. Such a
+scenario is reported as such, never flown nor failed there; a criterion on
 a metric that needs the mock's truth (:data:`MOCK_ONLY_METRICS`) may only apply to kind ``mock``.
 
 The ``mock`` and ``offboard`` sections are checked at load time by building the mock's configuration,
@@ -397,14 +400,20 @@ def _targets(path: Path, raw: Any, mission: Mission) -> dict[str, TargetSpec]:
     return out
 
 
+#: ``mock`` keys that choose which mock flies, not what is injected into it (see the module docstring).
+MOCK_SETUP_KEYS = frozenset({"vehicle", "estimator"})
+
+
 def not_applicable(sc: HilScenario, kind: str) -> str | None:
     """Why *sc* is not flown on target kind *kind* (None: it is): its ``targets.KIND.not_applicable``, or,
-    on ``sitl`` and ``vehicle``, a ``mock`` section (the mock's injection, which a URL target cannot do)."""
+    on ``sitl`` and ``vehicle``, a ``mock`` section that injects something (the mock's injection, which a
+    URL target cannot do; :data:`MOCK_SETUP_KEYS` inject nothing)."""
     spec = sc.targets.get(kind)
     if spec is not None and spec.not_applicable:
         return spec.not_applicable
-    if kind != "mock" and sc.mock:
-        return (f"needs the mock's injection ({', '.join(sorted(sc.mock))}), which a {kind} target "
+    injected = sorted(k for k in sc.mock if k not in MOCK_SETUP_KEYS)
+    if kind != "mock" and injected:
+        return (f"needs the mock's injection ({', '.join(injected)}), which a {kind} target "
                 "behind a URL cannot do")
     return None
 
