@@ -121,28 +121,38 @@ def _cmd_replay(args: argparse.Namespace) -> int:
 
 
 def _cmd_plot(args: argparse.Namespace) -> int:
+    import tempfile
+
     from offboard.plots import plots_available, write_figures
     from offboard.recording.reader import LogError
     from offboard.recording.series import recording_series
-    from offboard.replay import detect_format
+    from offboard.replay import detect_format, run_replay
 
-    try:
-        if detect_format(args.log) != "mcap":
-            raise LogError(f"{args.log}: offboard plot reads MCAP recordings; replay a .tlog/.ulg first "
-                           "(offboard replay LOG --out OUT.mcap) and plot OUT.mcap")
-        series, rec = recording_series(args.log)
-    except LogError as exc:
-        return _bad_input(exc)
+    report: dict[str, object] = {}
+    with tempfile.TemporaryDirectory(prefix="offboard-plot-") as tmp:
+        try:
+            source = Path(args.log)
+            if detect_format(args.log) != "mcap":
+                # A log of the vehicle's (tlog, ULog, DataFlash): replayed open-loop with the default
+                # configuration first, then the figures of that replay.
+                source = Path(tmp) / "replay.mcap"
+                report = run_replay(args.log, out=source)
+                print(f"replayed {args.log} open-loop ({report['format']}, {report['states']} states) for the figures")
+            series, rec = recording_series(source)
+        except LogError as exc:
+            return _bad_input(exc)
+    damage = {"problems": [*rec.problems, *(report.get("problems") or [])],  # type: ignore[misc]
+              "warnings": list(report.get("warnings") or [])}  # type: ignore[call-overload]
     if not series:
-        rec.problems.append("no /vehicle/state or /control/signals messages: nothing to plot")
-        return _problems({"problems": rec.problems})
+        damage["problems"].append("no /vehicle/state or /control/signals messages: nothing to plot")
+        return _problems(damage)
     if not plots_available():
         print("offboard: error: matplotlib is not installed (pip install -e '.[plot]')", file=sys.stderr)
         return 1
     written = write_figures(series, args.out, title=f"({Path(args.log).name})")
     for p in written:
         print(p)
-    return _problems({"problems": rec.problems})
+    return _problems(damage)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -198,21 +208,22 @@ def build_parser() -> argparse.ArgumentParser:
                    help="junk datagrams per second in the flood run (default 10000)")
     p.set_defaults(func=_cmd_bench)
 
-    p = sub.add_parser("info", help="channels, counts, duration, configuration, events of a .mcap/.tlog/.ulg")
+    p = sub.add_parser("info", help="channels, counts, duration, configuration, events of a .mcap/.tlog/.ulg/.bin/.log")
     p.add_argument("log", metavar="LOG")
     p.add_argument("--json", action="store_true", help="print everything as JSON")
     p.add_argument("--strict", action="store_true",
                    help="a log that ends inside a frame/message (truncated) is exit code 2 too, not only a warning")
     p.set_defaults(func=_cmd_info)
 
-    p = sub.add_parser("replay", help="replay a recording exactly (.mcap) or run the law open-loop on a .tlog/.ulg")
+    p = sub.add_parser("replay", help="replay a recording exactly (.mcap) or run the law open-loop on a .tlog, .ulg "
+                                      "or ArduPilot DataFlash .bin/.log")
     p.add_argument("log", metavar="LOG")
     p.add_argument("--config", metavar="FILE", help="daemon config file (for .mcap: on top of the recorded one)")
     p.add_argument("--set", dest="sets", metavar="K=V", action="append", default=[],
                    help="override a dotted key, VALUE parsed as YAML (repeatable), e.g. --set controller.gains.x.c=2")
     p.add_argument("--out", metavar="OUT.mcap", help="output recording (default runs/replay-<log>-<time>/replay.mcap); "
                    "replay.json goes beside it")
-    p.add_argument("--gap-s", type=float, default=0.5, help="tlog/ulg: a gap longer than this resets the law")
+    p.add_argument("--gap-s", type=float, default=0.5, help="tlog/ulg/bin: a gap longer than this resets the law")
     p.add_argument("--rate-hz", type=float, default=100.0, help="ulg: rate of the common time base")
     p.add_argument("--sysid", type=int, help="tlog: the vehicle's system id (default: first autopilot heard)")
     p.add_argument("--strict", action="store_true",
@@ -223,7 +234,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_hil_parser(sub)
 
-    p = sub.add_parser("plot", help="PNG figures from a recorded or replayed .mcap")
+    p = sub.add_parser("plot", help="PNG figures from a recorded or replayed .mcap (a .tlog/.ulg/.bin/.log is "
+                                    "replayed open-loop first)")
     p.add_argument("log", metavar="LOG")
     p.add_argument("--out", metavar="DIR", required=True, help="folder for the figures")
     p.set_defaults(func=_cmd_plot)

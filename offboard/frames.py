@@ -13,6 +13,9 @@ FLU = D · FRD with D = diag(1, −1, −1). Hence R_enu_flu = T R_ned_frd D, an
     roll_flu = roll_frd,   pitch_flu = −pitch_frd,   yaw_enu = π/2 − yaw_ned  (wrapped)
 
 Body rates: (p, q, r)_FLU = (p, −q, −r)_FRD. Quaternions: q_enu_flu = q_T ⊗ q_ned_frd ⊗ q_D.
+
+Logged units (ArduPilot's DataFlash names them per field in FMTU/UNIT/MULT messages) are turned into
+SI by :func:`unit_scale`; geodetic positions into a local NED offset by :func:`geodetic_to_ned`.
 """
 
 from __future__ import annotations
@@ -113,3 +116,53 @@ def rotate(q: Quat, v: Vec3) -> Vec3:
     return (vx + w * tx + (y * tz - z * ty),
             vy + w * ty + (z * tx - x * tz),
             vz + w * tz + (x * ty - y * tx))
+
+
+# -- logged units ------------------------------------------------------------------------------
+#: Base units as ArduPilot's logs name them (``log_Units`` in AP_Logger/LogStructure.h, as pymavlink's
+#: DFReader reports them), with the factor to the SI unit of the same quantity.
+_BASE_UNITS: dict[str, tuple[float, str]] = {
+    "rad": (1.0, "rad"), "deg": (math.pi / 180.0, "rad"), "degheading": (math.pi / 180.0, "rad"),
+    "rad/s": (1.0, "rad/s"), "deg/s": (math.pi / 180.0, "rad/s"),
+    "rad/s/s": (1.0, "rad/s/s"), "deg/s/s": (math.pi / 180.0, "rad/s/s"),
+    "m": (1.0, "m"), "m/s": (1.0, "m/s"), "m/s/s": (1.0, "m/s/s"), "s": (1.0, "s"), "us": (1e-6, "s"),
+}
+#: The prefixes DFReader puts in front of a unit for a FMTU multiplier (``MULT_TO_PREFIX``).
+_PREFIXES = {"d": 1e-1, "c": 1e-2, "m": 1e-3, "µ": 1e-6, "n": 1e-9}
+
+
+def unit_scale(unit: str, si: str) -> float:
+    """Factor turning a value logged in *unit* (e.g. ``deg``, ``cm/s``, ``degheading``) into *si*
+    (``rad``, ``m``, ``m/s``, ``rad/s``, ``m/s/s``, ``s``); a ``ValueError`` names a unit that is unknown
+    or measures another quantity. A whole name is looked up first (``m/s`` is metres per second,
+    not a prefix), then a one-letter prefix (``cm`` = 0.01 m, ``mm/s`` = 0.001 m/s)."""
+    u = unit.strip()
+    base = _BASE_UNITS.get(u)
+    factor = 1.0
+    if base is None and len(u) > 1 and u[0] in _PREFIXES:
+        base = _BASE_UNITS.get(u[1:])
+        factor = _PREFIXES[u[0]]
+    if base is None:
+        raise ValueError(f"unknown unit {unit!r}")
+    if base[1] != si:
+        raise ValueError(f"unit {unit!r} is not a unit of {si}")
+    return factor * base[0]
+
+
+# -- geodetic → local --------------------------------------------------------------------------
+#: Metres per degree of latitude (and of longitude at the equator): ArduPilot's
+#: ``LOCATION_SCALING_FACTOR`` (1e-7 deg → 0.011131884502145034 m, Earth radius 6378100 m).
+M_PER_DEG = 6378100.0 * math.pi / 180.0
+
+
+def geodetic_to_ned(lat_deg: float, lon_deg: float, alt_m: float,
+                    lat0_deg: float, lon0_deg: float, alt0_m: float) -> Vec3:
+    """Position (lat, lon in degrees, altitude in m, up) relative to an origin, as a NED offset in m.
+
+    The flat-earth approximation ArduPilot itself uses (``Location::get_distance_NED``): north =
+    Δlat · M_PER_DEG, east = Δlon · M_PER_DEG · cos(mean latitude), down = −Δalt; exact to well under
+    a millimetre over the few hundred metres of a flight (the error grows with the distance squared).
+    """
+    lon_scale = max(math.cos(math.radians(0.5 * (lat_deg + lat0_deg))), 0.01)
+    dlon = (lon_deg - lon0_deg + 180.0) % 360.0 - 180.0
+    return ((lat_deg - lat0_deg) * M_PER_DEG, dlon * M_PER_DEG * lon_scale, -(alt_m - alt0_m))

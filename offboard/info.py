@@ -1,4 +1,4 @@
-"""``offboard info LOG``: what is in a recording (MCAP), a telemetry log (tlog) or a ULog."""
+"""``offboard info LOG``: what is in a recording (MCAP), a telemetry log (tlog), a ULog or a DataFlash log."""
 
 from __future__ import annotations
 
@@ -66,6 +66,10 @@ def log_info(path: str | Path) -> dict[str, Any]:
         from offboard.replay.ulog import scan_ulog
 
         return scan_ulog(path)
+    if fmt == "dataflash":
+        from offboard.replay.dataflash import scan_dataflash
+
+        return scan_dataflash(path)
     from offboard.replay.tlog import scan_tlog
 
     return scan_tlog(path)
@@ -95,9 +99,10 @@ def format_info(d: dict[str, Any]) -> str:
         if d["events"]:
             lines.append(f"  events ({d['event_count']}):")
             lines += [f"    {e}" for e in d["events"]]
+    elif d["format"] == "dataflash":
+        lines += _dataflash_lines(d)
     elif d["format"] == "tlog":
-        start = datetime.datetime.fromtimestamp(d["start_unix_s"], datetime.UTC).isoformat(timespec="seconds") \
-            if d.get("start_unix_s") else "?"
+        start = _utc(d.get("start_unix_s"))
         lines.append(f"  {d['frames']} frames from {start}, {d['frames_bad']} bad "
                      f"({', '.join(f'{k} {v}' for k, v in d['bad_reasons'].items()) or 'none'})")
         lines.append("  systems:")
@@ -120,6 +125,39 @@ def format_info(d: dict[str, Any]) -> str:
     for p in d.get("warnings", []):
         lines.append(f"  WARNING: {p}")
     return "\n".join(lines)
+
+
+def _utc(t: float | None) -> str:
+    return datetime.datetime.fromtimestamp(t, datetime.UTC).isoformat(timespec="seconds") if t else "?"
+
+
+def _dataflash_lines(d: dict[str, Any]) -> list[str]:
+    est = d["estimate"]
+    lines = [f"  {d['encoding']} DataFlash log, {d['messages']} messages from {_utc(d.get('start_unix_s'))}; "
+             f"{d['firmware'] or 'firmware not logged'}" + (f", frame {d['frame']}" if d["frame"] else ""),
+             f"  estimate {est['message']} (core {est['primary_core']}): {est['samples']} samples at "
+             f"{est['rate_hz']:.1f} Hz over {est['span_s']:.2f} s; gaps > {d['gap_s']:g} s: {d['gap_count']}"
+             + "".join(f" [{g['t_s']:.2f} s, {g['gap_s']:.2f} s]" for g in d["gaps"][:5])
+             + (f"; time went back {d['time_went_back']}×" if d["time_went_back"] else "")
+             + ("; SITL truth (SIM/SIM2) logged" if d["sim_truth"] else "")]
+    lines.append(f"  modes over time ({d['mode_changes']}): " + (", ".join(
+        f"{m['mode']} {m['from_s']:.2f}-" + (f"{m['to_s']:.2f} s" if m["to_s"] is not None else "end")
+        for m in d["modes"]) or "none logged"))
+    armed = {True: "armed", False: "disarmed", None: "unknown"}[d["armed_at_start"]]
+    lines.append(f"  arming ({d['arming_from']}; at the start: {armed}): " + (", ".join(
+        f"{a['t_s']:.2f} s {'armed' if a['armed'] else 'disarmed'}" for a in d["arming"]) or "no change logged"))
+    lines.append(f"  parameters for the law (of {d['parameter_count']} logged):")
+    for name, p in d["parameters"].items():
+        changes = "".join(f", {v:g} at {t:.2f} s" for t, v in p["changes"][:4])
+        more = f" (+{len(p['changes']) - 4} more)" if len(p["changes"]) > 4 else ""
+        unit = f"  [{p['unit']}]" if p["unit"] else ""
+        lines.append(f"    {name:16s} {p['first']:g}{changes}{more}{unit}")
+    lines.append(f"  message types ({len(d['message_types'])}):")
+    lines += _three_columns(d["message_types"], 10, 8)
+    if d["events"]:
+        lines.append(f"  events ({d['event_count']}):")
+        lines += [f"    {e}" for e in d["events"]]
+    return lines
 
 
 def info_json(d: dict[str, Any]) -> str:

@@ -73,3 +73,32 @@ def test_quaternion_euler_round_trip(roll: float, pitch: float, yaw: float) -> N
     assert close(F.euler_from_quat(q), (roll, pitch, yaw), 1e-9) or abs(abs(yaw) - math.pi) < 1e-9
     q2 = F.quat_enu_flu_to_ned_frd(F.quat_ned_frd_to_enu_flu(q))
     assert close(q2, q, 1e-12) or close(q2, tuple(-c for c in q), 1e-12)
+
+
+def test_logged_units_to_si() -> None:
+    assert F.unit_scale("deg", "rad") == math.pi / 180 and F.unit_scale("degheading", "rad") == math.pi / 180
+    assert F.unit_scale("deg/s", "rad/s") == math.pi / 180 and F.unit_scale("rad/s", "rad/s") == 1.0
+    assert F.unit_scale("m/s", "m/s") == 1.0  # a whole name first: metres per second, not milli-(s)
+    assert F.unit_scale("cm/s", "m/s") == 0.01 and F.unit_scale("mm", "m") == 0.001
+    assert F.unit_scale("cm/s/s", "m/s/s") == 0.01 and abs(F.unit_scale("cdeg", "rad") - math.pi / 18000) < 1e-18
+    assert F.unit_scale("us", "s") == 1e-6 and F.unit_scale("µs", "s") == 1e-6
+    for unit, si in (("deg", "m"), ("m", "m/s"), ("furlong", "m"), ("", "m"), ("xm", "m")):
+        try:
+            F.unit_scale(unit, si)
+        except ValueError as exc:
+            assert repr(unit) in str(exc)
+        else:
+            raise AssertionError(f"{unit!r} accepted as {si}")
+
+
+def test_geodetic_offsets_known_points() -> None:
+    # ArduPilot's scaling: 1e-7 deg of latitude is 0.011131884502145034 m (LOCATION_SCALING_FACTOR).
+    n, e, d = F.geodetic_to_ned(-35.363251, 149.1652299, 584.09, -35.363261, 149.1652299, 584.09)
+    assert abs(n - 100 * 0.011131884502145034) < 1e-9 and e == 0.0 and d == 0.0
+    # Longitude shrinks with cos(latitude): at 60° one degree east is half a degree of latitude.
+    _, e, _ = F.geodetic_to_ned(60.0, 10.00001, 0.0, 60.0, 10.0, 0.0)
+    assert abs(e - 0.5 * 100 * 0.011131884502145034) < 1e-6
+    # 2 m higher is 2 m less down; across the antimeridian the short way round.
+    assert F.geodetic_to_ned(0.0, 0.0, 2.0, 0.0, 0.0, 0.0)[2] == -2.0
+    _, e, _ = F.geodetic_to_ned(0.0, -179.99999, 0.0, 0.0, 179.99999, 0.0)
+    assert abs(e - 2 * 100 * 0.011131884502145034) < 1e-6

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from mcap_checks import validate_recording
+from shared_files import SHARED, shared_or_skip
 
 from offboard.cli import main
 from offboard.info import log_info
@@ -19,15 +20,9 @@ from offboard.recording.series import recording_series
 from offboard.replay import run_replay
 from offboard.replay.synthetic import write_synthetic_tlog, write_synthetic_ulog
 
-SHARED = Path(__file__).resolve().parents[2] / "shared" / "logs"
-REAL_TLOG = SHARED / "arducopter-flight.tlog"
-REAL_ULOG = SHARED / "px4-cubeorange-small.ulg"
-
-
-def real(path: Path) -> Path:
-    if not path.exists():
-        pytest.skip(f"{path} not present (../shared/logs is optional)")
-    return path
+REAL_TLOG = SHARED / "logs" / "arducopter-flight.tlog"
+REAL_ULOG = SHARED / "logs" / "px4-cubeorange-small.ulg"
+real = shared_or_skip
 
 
 @pytest.fixture(scope="module")
@@ -201,8 +196,10 @@ def test_plot_a_replay_writes_the_paper_figures(tlog, tmp_path, capsys):
     names = {p.name for p in (tmp_path / "fig").iterdir()}
     assert {"fig1_position.png", "fig2_attitude.png", "fig3_thrust.png", "fig_offboard_setpoints.png",
             "fig5_trajectory_3d.png", "fig6_disturbance_translation.png", "fig_loop_timing.png"} <= names
-    assert main(["plot", str(path), "--out", str(tmp_path / "fig2")]) == 2  # a tlog: replay it first
-    assert "replay" in capsys.readouterr().err
+    # A tlog itself: replayed open-loop (default configuration) first, then the same figures.
+    assert main(["plot", str(path), "--out", str(tmp_path / "fig2")]) == 0
+    assert "replayed" in capsys.readouterr().out
+    assert {p.name for p in (tmp_path / "fig2").iterdir()} == names
 
 
 # -- real logs (when ../shared/logs is present) --------------------------------------------------

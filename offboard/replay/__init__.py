@@ -1,9 +1,10 @@
-"""``offboard replay``: our MCAP recordings exactly, real ``.tlog`` / ``.ulg`` logs open-loop.
+"""``offboard replay``: our MCAP recordings exactly; real ``.tlog`` / ``.ulg`` / DataFlash ``.bin``
+(and text ``.log``) logs open-loop.
 
-:func:`run_replay` picks the format by content (MCAP or ULog magic; else a tlog), runs the
-matching replayer, writes OUT.mcap with the recorder and ``replay.json`` beside it, and returns the
-report. The CLI maps ``report["problems"]`` to exit code 2 (the output is still written);
-``report["warnings"]`` (a tlog/ULog that ends inside a frame) are printed, exit code 0 unless
+:func:`run_replay` picks the format by content (MCAP, ULog or DataFlash magic; else a tlog), runs
+the matching replayer, writes OUT.mcap with the recorder and ``replay.json`` beside it, and returns
+the report. The CLI maps ``report["problems"]`` to exit code 2 (the output is still written);
+``report["warnings"]`` (a log that ends inside a frame or message) are printed, exit code 0 unless
 ``--strict``.
 Replay outputs are lz4-compressed (faster to write than zstd; Foxglove reads both).
 """
@@ -16,17 +17,19 @@ from pathlib import Path
 from typing import Any
 
 from offboard.recording.reader import MCAP_MAGIC, LogError
+from offboard.replay.dfread import BINARY_MAGIC as DATAFLASH_MAGIC
+from offboard.replay.dfread import looks_like_text_log
 from offboard.replay.ulog import ULOG_MAGIC
 
 __all__ = ["LogError", "detect_format", "format_summary", "run_replay"]
 
 
 def detect_format(path: str | Path) -> str:
-    """'mcap', 'ulog' or 'tlog' (by magic; a file with neither is read as a tlog)."""
+    """'mcap', 'ulog', 'dataflash' (binary or text) or 'tlog' (by magic; a file with none is read as a tlog)."""
     p = Path(path)
     try:
         with open(p, "rb") as fh:
-            head = fh.read(16)
+            head = fh.read(64)
     except OSError as exc:
         raise LogError(f"{p}: cannot read: {exc.strerror or exc}") from None
     if not head:
@@ -35,11 +38,17 @@ def detect_format(path: str | Path) -> str:
         return "mcap"
     if head.startswith(ULOG_MAGIC):
         return "ulog"
-    if p.suffix.lower() in (".mcap", ".ulg"):
+    if head.startswith(DATAFLASH_MAGIC) or looks_like_text_log(head):
+        return "dataflash"
+    suffix = p.suffix.lower()
+    if suffix in (".mcap", ".ulg"):
         raise LogError(f"{p}: not a valid {p.suffix} file (bad magic)")
+    if suffix in (".bin", ".log"):
+        raise LogError(f"{p}: not a DataFlash log (a binary one starts with an FMT message, bytes A3 95 80; a "
+                       "text one with an 'FMT,' line)")
     if len(head) < 9 or head[8] not in (0xFE, 0xFD):
-        raise LogError(f"{p}: not a recognized log (expected MCAP, ULog, or a tlog: an 8-byte timestamp "
-                       "then a MAVLink frame)")
+        raise LogError(f"{p}: not a recognized log (expected MCAP, ULog, an ArduPilot DataFlash .bin/.log, or a "
+                       "tlog: an 8-byte timestamp then a MAVLink frame)")
     return "tlog"
 
 
@@ -80,6 +89,10 @@ def run_replay(path: str | Path, *, config: str | Path | None = None, sets: list
                 from offboard.replay.tlog import replay_tlog
 
                 report = replay_tlog(path, settings, rec, gap_s=gap_s, sysid=sysid, clock=clock)
+            elif fmt == "dataflash":
+                from offboard.replay.dataflash import replay_dataflash
+
+                report = replay_dataflash(path, settings, rec, gap_s=gap_s, clock=clock)
             else:
                 from offboard.replay.ulog import replay_ulog
 
@@ -123,6 +136,16 @@ def format_summary(r: dict[str, Any]) -> str:
         lines.append(f"  segments {r['segment_count']} (resets {r['resets']}, gaps > {r.get('gap_s', 0.5):g} s: "
                      f"{r['gaps']}, time went back: {r['time_went_back']}); vehicle setpoints logged "
                      f"{r.get('vehicle_setpoints', 0)}; max |Δsetpoint| vs ours = {_fmt(r['max_abs_setpoint_diff'])}")
+        if r["format"] == "dataflash":
+            lines.append(f"  estimate: {r['estimate_from']}; reference: "
+                         + ", ".join(f"{k} {v}" for k, v in r["reference_from"].items()))
+            truth = r.get("sim_truth")
+            if truth:
+                pe, ae = truth["pos_err_m"], truth["att_err_deg"]
+                lines.append("  SITL truth: estimate − truth position RMS (x, y, z) = "
+                             + ", ".join(f"{v * 1e3:.1f}" for v in pe["rms"]) + " mm"
+                             + ("; attitude RMS (roll, pitch, yaw) = " + ", ".join(f"{v:.2f}" for v in ae["rms"])
+                                + "°" if ae else "") + f" over {truth['steps']} steps")
         lines.append(f"  thrust is relative to the controller's model vehicle ({r.get('thrust_relative_to_model')})")
     lines.append(f"  wrote {r['out']} and replay.json ({r['wall_time_s']:.2f} s wall)")
     return "\n".join(lines)

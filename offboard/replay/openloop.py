@@ -23,13 +23,27 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
+from offboard import frames
 from offboard.control import make_controller
-from offboard.control.types import NonFiniteInputError, Reference, VehicleState
+from offboard.control.thrust_vector import body_rates_to_euler_rates
+from offboard.control.types import NonFiniteInputError, Reference, Vec3, VehicleState
 from offboard.daemon.config import DaemonSettings
 from offboard.daemon.setpoint import RateSetpoint, UnsafeSetpoint, rate_setpoint
 from offboard.recording.writer import Recorder
 
 MAX_LISTED = 20
+
+
+def state_from_ned_frd(q_ned_frd: frames.Quat, rates_frd_rad_s: Vec3, pos_ned_m: Vec3,
+                       vel_ned_m_s: Vec3) -> VehicleState:
+    """The law's state (ENU/FLU) from an estimate in the wire's frames: attitude q = (w, x, y, z)
+    rotating FRD into NED, body rates FRD (rad/s), position and velocity NED (m, m/s); the
+    conversions of :mod:`offboard.frames`, as in the daemon's StateAssembler. A ``ValueError`` if
+    *q* cannot be normalized."""
+    euler = frames.euler_from_quat(frames.quat_ned_frd_to_enu_flu(frames.quat_normalize(q_ned_frd)))
+    rates_flu = frames.frd_to_flu(rates_frd_rad_s)
+    return VehicleState(pos_enu_m=frames.ned_to_enu(pos_ned_m), vel_enu_m_s=frames.ned_to_enu(vel_ned_m_s),
+                        euler_rad=euler, euler_rate_rad_s=body_rates_to_euler_rates(euler[0], euler[1], *rates_flu))
 
 
 def setpoint_diff(a: RateSetpoint, b: RateSetpoint) -> float:

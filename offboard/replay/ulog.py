@@ -36,12 +36,11 @@ from typing import Any
 import numpy as np
 
 from offboard import frames
-from offboard.control.thrust_vector import body_rates_to_euler_rates
-from offboard.control.types import Reference, VehicleState
+from offboard.control.types import Reference
 from offboard.daemon.config import DaemonSettings
 from offboard.recording.reader import LogError
 from offboard.recording.writer import Recorder
-from offboard.replay.openloop import OpenLoop
+from offboard.replay.openloop import OpenLoop, state_from_ned_frd
 
 ULOG_MAGIC = b"ULog\x01\x12\x35"
 ULOG_MSG_TYPES = frozenset(b"BFIMPQADLCOSR")
@@ -241,17 +240,14 @@ def replay_ulog(path: str | Path, settings: DaemonSettings, recorder: Recorder |
         ia, ip, ir = idx["vehicle_attitude"][k], idx["vehicle_local_position"][k], idx["body rates"][k]
         q = (qa[0][ia], qa[1][ia], qa[2][ia], qa[3][ia])
         try:
-            euler = frames.euler_from_quat(frames.quat_ned_frd_to_enu_flu(frames.quat_normalize(q)))
+            st = state_from_ned_frd(q, (ra[0][ir], ra[1][ir], ra[2][ir]), (pa[0][ip], pa[1][ip], pa[2][ip]),
+                                    (pa[3][ip], pa[4][ip], pa[5][ip]))
         except ValueError:
             loop.stats.skipped["attitude quaternion not normalizable"] += 1
             continue
-        rates_flu = frames.frd_to_flu((ra[0][ir], ra[1][ir], ra[2][ir]))
-        p_enu = frames.ned_to_enu((pa[0][ip], pa[1][ip], pa[2][ip]))
-        v_enu = frames.ned_to_enu((pa[3][ip], pa[4][ip], pa[5][ip]))
+        euler = st.euler_rad
         if xy_valid is not None and not xy_valid[ip]:
             invalid_xy += 1
-        st = VehicleState(pos_enu_m=p_enu, vel_enu_m_s=v_enu, euler_rad=euler,
-                          euler_rate_rad_s=body_rates_to_euler_rates(euler[0], euler[1], *rates_flu))
         segment: Any = "no vehicle_status"
         if i_st is not None and h_status is not None:
             j = i_st[k]
