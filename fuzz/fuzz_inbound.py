@@ -8,7 +8,7 @@
 
 Targets: ``codec`` (MAVLink decode, unsigned and signed → the daemon's message handler, state
 assembler, law step and setpoint guard; every setpoint sent is checked), ``mock`` (the mock
-vehicle's link), ``tlog``, ``mcap``, ``ulog`` (``offboard info`` and the replays), ``yaml`` (every
+vehicle's link), ``tlog``, ``mcap``, ``ulog``, ``dataflash`` (``offboard info`` and the replays), ``yaml`` (every
 configuration loader). Any other argument goes to libFuzzer. Without a corpus folder on the command
 line, ``runs/fuzz-corpus/<target>/`` is used (created, and seeded with valid inputs, if missing).
 """
@@ -25,7 +25,8 @@ import atheris
 ROOT = Path(__file__).resolve().parent.parent
 sys.path[:0] = [str(ROOT), str(ROOT / "fuzz")]
 
-with atheris.instrument_imports(include=["offboard", "sitl_mock", "inbound", "mcap", "pyulog", "yaml"]):
+with atheris.instrument_imports(include=["offboard", "sitl_mock", "inbound", "mcap", "pyulog", "yaml",
+                                         "pymavlink.DFReader"]):
     import inbound
 
     import offboard.conf
@@ -33,6 +34,7 @@ with atheris.instrument_imports(include=["offboard", "sitl_mock", "inbound", "mc
     import offboard.hil.scenario
     import offboard.info
     import offboard.mavlink.signing
+    import offboard.replay.dataflash
     import offboard.replay.mcap_replay
     import offboard.replay.tlog
     import offboard.replay.ulog
@@ -41,9 +43,10 @@ with atheris.instrument_imports(include=["offboard", "sitl_mock", "inbound", "mc
     import sitl_mock.vehicle  # noqa: F401 (imported here to be instrumented)
     from offboard.mavlink.codec import mavlink
 
-TARGETS = ("codec", "mock", "tlog", "mcap", "ulog", "yaml")
+TARGETS = ("codec", "mock", "tlog", "mcap", "ulog", "dataflash", "yaml")
 SHARED_LOGS = ROOT.parent / "shared" / "logs"
-MAX_LEN = {"codec": 4096, "mock": 4096, "tlog": 65536, "mcap": 262144, "ulog": 65536, "yaml": 8192}
+MAX_LEN = {"codec": 4096, "mock": 4096, "tlog": 65536, "mcap": 262144, "ulog": 65536, "dataflash": 65536,
+           "yaml": 8192}
 
 
 # ------------------------------------------------------------------------------------ structured input
@@ -143,6 +146,11 @@ def one_tlog(data: bytes) -> None:
     inbound.check_tlog(_tlog_bytes(atheris.FuzzedDataProvider(data)))
 
 
+def one_dataflash(data: bytes) -> None:
+    # The first byte picks binary or text; the rest is the file (seeds: a synthetic log of each).
+    inbound.check_dataflash(data[1:], text=bool(data[:1]) and data[0] & 1 == 1)
+
+
 def one_raw(check):
     def run(data: bytes) -> None:
         check(data)
@@ -164,6 +172,8 @@ def seeds(target: str) -> list[bytes]:
             out.append(log.read_bytes()[:32768])
     if target == "mcap":
         out.append(make_mcap())
+    if target == "dataflash":
+        out += make_dataflash()
     if target == "yaml":
         cfg = ROOT / "config"
         out += [p.read_bytes() for p in sorted(cfg.rglob("*.yaml"))]
@@ -183,12 +193,32 @@ def make_mcap() -> bytes:
         return inbound.make_recording(Path(d) / "flight.mcap").read_bytes()
 
 
+def make_dataflash() -> list[bytes]:
+    """A short synthetic DataFlash log, binary and text (the first byte picks, see ``one_dataflash``),
+    and the start of the real ArduCopter SITL log when ../shared/sitl is present."""
+    import tempfile
+
+    from offboard.replay.synthetic_dataflash import write_synthetic_dataflash
+
+    out = []
+    with tempfile.TemporaryDirectory() as d:
+        for text in (False, True):
+            p = Path(d) / ("s.log" if text else "s.bin")
+            write_synthetic_dataflash(p, text=text, duration_s=1.0, gap=(0.3, 0.5))
+            out.append(bytes([int(text)]) + p.read_bytes())
+    real = ROOT.parent / "shared" / "sitl" / "ardupilot-hil-session.BIN"
+    if real.exists():
+        with open(real, "rb") as fh:
+            out.append(b"\x00" + fh.read(MAX_LEN["dataflash"] - 1))
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--target", choices=TARGETS, required=True)
     args, rest = ap.parse_known_args()
     fns = {"codec": one_codec, "mock": one_mock, "tlog": one_tlog, "mcap": one_raw(inbound.check_mcap),
-           "ulog": one_raw(inbound.check_ulog), "yaml": one_raw(inbound.check_yaml)}
+           "ulog": one_raw(inbound.check_ulog), "dataflash": one_dataflash, "yaml": one_raw(inbound.check_yaml)}
     if not any(not a.startswith("-") for a in rest):
         corpus = ROOT / "runs" / "fuzz-corpus" / args.target
         if not corpus.exists():

@@ -12,9 +12,10 @@ else it raises (an ``AssertionError`` or an unexpected exception) is a finding:
 * :func:`check_mock` — raw chunks into a running :class:`~sitl_mock.vehicle.MockVehicle`'s link
   (the reader's own interceptor path): no handler error, no non-finite command reaching the
   physics, the simulation loop alive, the truth state finite;
-* :func:`check_tlog`, :func:`check_mcap`, :func:`check_ulog` — bytes as a log file through
-  ``offboard info`` (:func:`offboard.info.log_info`) and the replays: a report or a
-  :class:`~offboard.recording.reader.LogError`, nothing else;
+* :func:`check_tlog`, :func:`check_mcap`, :func:`check_ulog`, :func:`check_dataflash` — bytes as a
+  log file through ``offboard info`` (:func:`offboard.info.log_info`) and the replays: a report or a
+  :class:`~offboard.recording.reader.LogError`, nothing else (and, for DataFlash, pymavlink's DFReader
+  neither hangs nor raises through its guards);
 * :func:`check_yaml` — text as a configuration file through every loader: a value or a
   :class:`~offboard.conf.ConfigError`, nothing else.
 
@@ -307,6 +308,22 @@ def check_ulog(data: bytes) -> None:
 
     settings, _ = _daemon_parts()
     _logs(_write(data, ".ulg"), lambda p: replay_ulog(p, settings, None))
+
+
+def check_dataflash(data: bytes, text: bool = False) -> None:
+    """A DataFlash log, binary (``.bin``) or text (``.log``): its report must also account for what
+    it read (the states are never more than the estimates the log holds)."""
+    from offboard.replay.dataflash import replay_dataflash
+
+    settings, _ = _daemon_parts()
+
+    def replay(p: Path) -> dict[str, Any]:
+        r = replay_dataflash(p, settings, None)
+        assert r["states"] <= r["messages_used"].get("XKF1", 0) + r["messages_used"].get("NKF1", 0), r
+        assert isinstance(r["problems"], list) and isinstance(r["warnings"], list)
+        return r
+
+    _logs(_write(data, ".log" if text else ".bin"), replay)
 
 
 def check_mcap(data: bytes) -> None:

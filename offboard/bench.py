@@ -20,6 +20,9 @@ Sections (each one the function its own benchmark module runs, so there is one c
   at R Hz: worst peer's rate, arrival-interval p50 / p99 / max, simulated / wall time, missed samples
   (:mod:`sitl_mock.bench_clients`; skipped with ``--no-realtime``);
 * ``replay``: replay throughput of a 250 Hz recording (:mod:`offboard.replay.bench`);
+* ``dataflash_replay``: ``offboard replay`` of ArduPilot's DataFlash log of the real ArduCopter SITL
+  session (``../shared/sitl/ardupilot-hil-session.BIN``; the synthetic one when absent), with
+  OUT.mcap + replay.json: the log's duration over the wall time and over the CPU time;
 * ``memory``: peak resident set size of this process (``ru_maxrss``; everything in-process: the law,
   the simulations, the daemon, the replays), its peak after each section, and the peaks of the
   ``sitl-mock`` and flooder subprocesses (``VmHWM`` from ``/proc``: a child's ``ru_maxrss`` would
@@ -160,6 +163,29 @@ def _replay(quick: bool) -> dict[str, float]:
     return {k: v for k, v in r.items() if k != "rate_hz"}
 
 
+def _dataflash_replay(quick: bool) -> dict[str, Any]:
+    import tempfile
+
+    from offboard.replay import run_replay
+    from offboard.replay.synthetic_dataflash import write_synthetic_dataflash
+
+    real = Path(__file__).resolve().parents[2] / "shared" / "sitl" / "ardupilot-hil-session.BIN"
+    with tempfile.TemporaryDirectory() as d:
+        log = real
+        if not real.exists():
+            log = Path(d) / "synthetic.bin"
+            write_synthetic_dataflash(log, duration_s=60.0, gap=(-1.0, -1.0))
+        runs = []
+        for k in range(1 if quick else 3):
+            t0, c0 = time.perf_counter(), time.process_time()
+            r = run_replay(log, out=Path(d) / f"r{k}" / "replay.mcap")
+            runs.append((time.perf_counter() - t0, time.process_time() - c0))
+        wall, cpu = statistics.median(w for w, _ in runs), statistics.median(c for _, c in runs)
+    return {"x_realtime": r["duration_s"] / wall, "cpu_x_realtime": r["duration_s"] / cpu,
+            "source": f"{log.name}: {r['duration_s']:.1f} s of log, {r['states']} states; median wall {wall:.2f} s, "
+                      f"CPU {cpu:.2f} s"}
+
+
 # -- machine, memory ---------------------------------------------------------------------------
 def _cpu_model() -> str:
     try:
@@ -231,6 +257,7 @@ def run_bench(out_dir: Path | None = DEFAULT_OUT, quick: bool = False, realtime:
                      (f"daemon_flood_{r}hz", lambda: _daemon_realtime(rate_hz, flood_fps, quick)),
                      (f"mock_realtime_clients_{r}hz", lambda: _mock_clients(rate_hz, quick))]
     sections.append(("replay", lambda: _replay(quick)))
+    sections.append(("dataflash_replay", lambda: _dataflash_replay(quick)))
     peak_after: dict[str, float] = {}
     for name, fn in sections:
         log(f"[bench] {name} ...")

@@ -23,7 +23,7 @@ EXPECTED = [
     "mock_lockstep.closed_loop_mock_own_x_realtime", "mock_lockstep.free_run_x_realtime",
     "daemon_lockstep_250hz.x_realtime", "daemon_lockstep_250hz.sim_s", "daemon_lockstep_250hz.latency_p99_ms",
     "replay.mcap_exact_compare_only_x_realtime", "replay.mcap_exact_with_out_x_realtime",
-    "replay.tlog_openloop_with_out_x_realtime",
+    "replay.tlog_openloop_with_out_x_realtime", "dataflash_replay.x_realtime", "dataflash_replay.cpu_x_realtime",
     "memory.peak_rss_bench_process_mib",
 ]
 

@@ -339,6 +339,55 @@ def test_ulog_mutated_from_a_real_log(draw: Any) -> None:
     inbound.check_ulog(_splice(base, draw))
 
 
+@pytest.fixture(scope="module")
+def dataflash_logs(tmp_path_factory: Any) -> tuple[bytes, bytes]:
+    from offboard.replay.synthetic_dataflash import write_synthetic_dataflash
+
+    d = tmp_path_factory.mktemp("df")
+    write_synthetic_dataflash(d / "s.bin", duration_s=3.0, gap=(1.0, 1.6))
+    write_synthetic_dataflash(d / "s.log", duration_s=1.0, gap=(0.3, 0.5), text=True)
+    return (d / "s.bin").read_bytes(), (d / "s.log").read_bytes()
+
+
+class _Hang(Exception):
+    pass
+
+
+def _within(seconds: int, fn: Any, *args: Any) -> None:
+    """Run *fn*; a reader that stops advancing (pymavlink's DFReader can loop forever) is a finding."""
+    import signal
+
+    def alarm(*_: Any) -> None:
+        raise _Hang(f"no result after {seconds} s")
+
+    old = signal.signal(signal.SIGALRM, alarm)
+    signal.alarm(seconds)
+    try:
+        fn(*args)
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, old)
+
+
+@LOGS
+@given(st.data())
+def test_dataflash_mutated_from_a_synthetic_log(dataflash_logs: tuple[bytes, bytes], draw: Any) -> None:
+    binary, text = dataflash_logs
+    is_text = draw.draw(st.booleans())
+    _within(60, inbound.check_dataflash, _splice(text if is_text else binary, draw), is_text)
+
+
+@LOGS
+@given(st.data())
+def test_dataflash_mutated_from_the_real_log(draw: Any) -> None:
+    path = ROOT.parent / "shared" / "sitl" / "ardupilot-hil-session.BIN"
+    if not path.exists():
+        pytest.skip(f"{path} not present")
+    with open(path, "rb") as fh:
+        base = fh.read(49152)  # the FMTs and the first tenth of a second of the flight
+    _within(60, inbound.check_dataflash, _splice(base, draw))
+
+
 # ----------------------------------------------------------------------------------------------- (e) yaml
 yaml_values = st.recursive(
     st.one_of(st.none(), st.booleans(), st.integers(), st.floats(), st.text(max_size=12),

@@ -109,6 +109,8 @@ MAX_LISTED = 50
 #: beyond these (position from the EKF origin, m; velocity m/s; body rates rad/s) is taken as corrupt.
 MAX_POS_M = 1.0e6
 MAX_VEL_M_S = 1.0e3
+#: What reading a field of a damaged message can raise (text logs parse numbers only when read).
+_FIELD_ERRORS = (ValueError, TypeError, AttributeError, IndexError, KeyError, OverflowError)
 #: Messages every reading uses (modes, arming, events, parameters, the vehicle, the origin).
 TIMELINE = frozenset({"MODE", "ARM", "EV", "MSG", "ERR", "PARM", "VER", "ORGN"})
 
@@ -173,7 +175,7 @@ def _armed_transitions(msgs: list[Any]) -> tuple[str, list[tuple[int, bool]]]:
                 arm.append((int(m.TimeUS), bool(int(m.ArmState))))
             elif m.fmt.name == "EV" and int(m.Id) in (EV_ARMED, EV_DISARMED):
                 ev.append((int(m.TimeUS), int(m.Id) == EV_ARMED))
-        except (ValueError, TypeError, AttributeError, IndexError, KeyError, OverflowError):
+        except _FIELD_ERRORS:
             continue
     return ("ARM", arm) if arm else ("EV", ev)
 
@@ -337,7 +339,7 @@ def scan_dataflash(path: str | Path, gap_s: float = 0.5) -> dict[str, Any]:
                     est.append(t_us)
             else:
                 tl.update(m, t_us * 1e-6, None)
-        except (ValueError, TypeError, AttributeError, IndexError, KeyError, OverflowError):
+        except _FIELD_ERRORS:
             bad += 1
     pairs = list(itertools.pairwise(est))
     gaps = [{"t_s": a * 1e-6, "gap_s": (b - a) * 1e-6} for a, b in pairs if b - a > gap_s * 1e6]
@@ -390,7 +392,7 @@ def _home_to_origin(msgs: list[Any], origin: tuple[float, float, float] | None) 
         if m.fmt.name == "SIM":
             try:
                 sims[int(m.TimeUS)] = m
-            except (ValueError, TypeError, AttributeError, IndexError):
+            except _FIELD_ERRORS:
                 continue
     acc = [0.0, 0.0, 0.0]
     n = 0
@@ -405,57 +407,105 @@ def _home_to_origin(msgs: list[Any], origin: tuple[float, float, float] | None) 
                 if all(math.isfinite(x) and abs(x) < 1e4 for x in v):
                     acc = [a + x for a, x in zip(acc, v)]
                     n += 1
-        except (ValueError, TypeError, AttributeError, IndexError, KeyError, OverflowError):
+        except _FIELD_ERRORS:
             continue
     return (acc[0] / n, acc[1] / n, acc[2] / n) if n else None
 
 
+Vec = tuple[float, float, float]
+
+
 class _Replay:
+    """The replay's state: the latest sample of each kind, as (TimeUS, values converted to SI)."""
+
     def __init__(self, log: DataflashLog, msgs: list[Any], ekf: str, settings: DaemonSettings,
                  recorder: Recorder | None, gap_s: float, now: list[float]) -> None:
         self.log, self.ekf, self.rec, self.gap_s, self.now = log, ekf, recorder, gap_s, now
         self.loop = OpenLoop(settings, recorder, gap_s)
         self.tl = _Timeline(log, msgs)
         self.units = _Units()
-        self.latest: dict[str, Any] = {}
+        self.latest: dict[str, tuple[int, Any]] = {}
         self.primary = 0
         self.skipped: collections.Counter[str] = collections.Counter()
         self.used: collections.Counter[str] = collections.Counter()
         self.vehicle_sp = 0
         self.ref_from: collections.Counter[str] = collections.Counter()
-        self.offset: tuple[float, float, float] | None = None
+        self.offset: Vec | None = None
         self.err_pos, self.err_vel, self.err_att = _Stats(), _Stats(), _Stats()
         self.truth_steps = 0
         self.rate_src = "RATE"
         self.att_src: collections.Counter[str] = collections.Counter()
 
-    # -- one step ---------------------------------------------------------------------------
-    def _fresh(self, key: str, t_us: int, within_s: float) -> Any:
-        m = self.latest.get(key)
-        if m is None:
-            return None
-        return m if abs(t_us - int(m.TimeUS)) <= within_s * 1e6 else None
+    # -- values of one message (raise on a field that does not read: the message is skipped) ---
+    def estimate(self, m: Any) -> tuple[int, Vec, Vec, Vec]:
+        """XKF1 / NKF1: (core, position NED m, velocity NED m/s, ZYX Euler FRD→NED rad)."""
+        u = self.units
+        return (_core(m), u.vec(m, ("PN", "PE", "PD"), "m"), u.vec(m, ("VN", "VE", "VD"), "m/s"),
+                u.vec(m, ("Roll", "Pitch", "Yaw"), "rad"))
 
-    def step(self, m: Any, t_us: int) -> None:
-        u, t = self.units, t_us * 1e-6
-        pos = u.vec(m, ("PN", "PE", "PD"), "m")
-        vel = u.vec(m, ("VN", "VE", "VD"), "m/s")
-        q_msg = self._fresh(f"{_quat(self.ekf)}{_core(m)}", t_us, self.gap_s)
-        if q_msg is not None:
-            q = (float(q_msg.Q1), float(q_msg.Q2), float(q_msg.Q3), float(q_msg.Q4))
+    def absorb(self, m: Any, name: str, t_us: int) -> None:
+        """Keep the values of an auxiliary message as the latest of its kind; record what the vehicle did."""
+        u = self.units
+        if name == _quat(self.ekf) or name == "SIM":
+            q = (float(m.Q1), float(m.Q2), float(m.Q3), float(m.Q4))
+            self.latest[f"{name}{_core(m)}" if name != "SIM" else name] = (t_us, q)
+        elif name == "RATE":
+            rates = u.vec(m, ("R", "P", "Y"), "rad/s")
+            des = u.vec(m, ("RDes", "PDes", "YDes"), "rad/s")
+            thrust = float(m.AOut) if "AOut" in m.fmt.colhash else math.nan
+            self.latest[name] = (t_us, rates)
+            self.vehicle_sp += 1
+            if self.rec is not None:
+                t = self.now[0] = t_us * 1e-6
+                self.rec.series(t, "/vehicle/rates", {"p_frd_rad_s": rates[0], "q_frd_rad_s": rates[1],
+                                                      "r_frd_rad_s": rates[2]})
+                self.rec.setpoint(t, thrust, des, t_us // 1000, topic="/vehicle/setpoint")
+        elif name == "IMU":
+            if _core_i(m) == 0:
+                self.latest[name] = (t_us, u.vec(m, ("GyrX", "GyrY", "GyrZ"), "rad/s"))
+        elif name == "GUIA":
+            rates = u.vec(m, ("RollRt", "PitchRt", "YawRt"), "rad/s")
+            thrust = float(m.Thrust)
+            self.latest[name] = (t_us, (thrust, rates))
+            if self.rec is not None:
+                self.now[0] = t_us * 1e-6
+                self.rec.series(t_us * 1e-6, "/vehicle/guided_target", {
+                    "thrust_norm": thrust, "p_frd_rad_s": rates[0], "q_frd_rad_s": rates[1], "r_frd_rad_s": rates[2]})
+        elif name in ("PSCN", "PSCE", "PSCD"):
+            a = name[3]
+            self.latest[name] = (t_us, (float(getattr(m, f"TP{a}")) * u.scale(m, f"TP{a}", "m"),
+                                        float(getattr(m, f"TV{a}")) * u.scale(m, f"TV{a}", "m/s")))
+        elif name == "SIM2":
+            self.latest[name] = (t_us, (u.vec(m, ("PN", "PE", "PD"), "m"), u.vec(m, ("VN", "VE", "VD"), "m/s")))
+        elif name == "ATT" and self.rec is not None:
+            e = frames.euler_ned_frd_to_enu_flu(*u.vec(m, ("DesRoll", "DesPitch", "DesYaw"), "rad"))
+            self.now[0] = t_us * 1e-6
+            self.rec.series(t_us * 1e-6, "/vehicle/attitude_setpoint",
+                            {"roll_des_enu_flu_rad": e[0], "pitch_des_enu_flu_rad": e[1], "yaw_des_enu_rad": e[2]})
+        elif name == "RCOU" and self.rec is not None:
+            self.now[0] = t_us * 1e-6
+            self.rec.series(t_us * 1e-6, "/vehicle/servo_output", {f"servo{k}_raw_us": float(getattr(m, f"C{k}"))
+                                                                   for k in range(1, 9) if f"C{k}" in m.fmt.colhash})
+
+    def _fresh(self, key: str, t_us: int, within_s: float) -> Any:
+        got = self.latest.get(key)
+        return got[1] if got is not None and abs(t_us - got[0]) <= within_s * 1e6 else None
+
+    # -- one step -----------------------------------------------------------------------------
+    def step(self, est: tuple[int, Vec, Vec, Vec], t_us: int) -> None:
+        core, pos, vel, euler = est
+        q = self._fresh(f"{_quat(self.ekf)}{core}", t_us, self.gap_s)
+        if q is not None:
             self.att_src[_quat(self.ekf)] += 1
         else:
-            q = frames.quat_from_euler(*u.vec(m, ("Roll", "Pitch", "Yaw"), "rad"))
+            q = frames.quat_from_euler(*euler)
             self.att_src[f"{self.ekf}1 Euler"] += 1
-        r = self._fresh("RATE", t_us, self.gap_s)
-        if r is not None:
-            rates = u.vec(r, ("R", "P", "Y"), "rad/s")
-        else:
-            imu = self._fresh("IMU", t_us, self.gap_s)
-            if imu is None:
+        rates = self._fresh("RATE", t_us, self.gap_s)
+        if rates is None:
+            rates = self._fresh("IMU", t_us, self.gap_s)
+            if rates is None:
                 self.loop.stats.skipped["body rates (RATE, IMU) missing or stale"] += 1
                 return
-            rates = u.vec(imu, ("GyrX", "GyrY", "GyrZ"), "rad/s")
             self.rate_src = "IMU"
         if any(abs(v) > MAX_POS_M for v in pos) or any(abs(v) > MAX_VEL_M_S for v in (*vel, *rates)):
             self.loop.stats.skipped["estimate out of range (corrupt)"] += 1  # a message with garbage fields
@@ -468,51 +518,41 @@ class _Replay:
         ref = self._psc_reference(t_us, st.euler_rad[2])
         self.ref_from["PSCN/PSCE/PSCD target" if ref is not None else "hold segment start"] += 1
         g = self._fresh("GUIA", t_us, self.gap_s)
-        cmp = None
-        if g is not None:
-            gr = u.vec(g, ("RollRt", "PitchRt", "YawRt"), "rad/s")
-            thrust = float(g.Thrust)
-            if all(math.isfinite(v) for v in (*gr, thrust)):
-                cmp = RateSetpoint(thrust, gr)
-        self.now[0] = t
-        sp = self.loop.step(t, st, (self.tl.mode, self.tl.armed), ref, cmp)
-        if sp is not None:
+        cmp = RateSetpoint(g[0], g[1]) if g is not None and all(map(math.isfinite, (g[0], *g[1]))) else None
+        t = self.now[0] = t_us * 1e-6
+        if self.loop.step(t, st, (self.tl.mode, self.tl.armed), ref, cmp) is not None:
             self._truth(t_us, st)
 
     def _psc_reference(self, t_us: int, own_yaw_enu: float) -> Reference | None:
-        msgs = [self._fresh(k, t_us, self.gap_s) for k in ("PSCN", "PSCE", "PSCD")]
-        if any(x is None for x in msgs):
+        axes = [self._fresh(k, t_us, self.gap_s) for k in ("PSCN", "PSCE", "PSCD")]
+        if any(a is None for a in axes):
             return None
-        u = self.units
-        pos = tuple(float(getattr(x, f)) * u.scale(x, f, "m") for x, f in zip(msgs, ("TPN", "TPE", "TPD")))
-        vel = tuple(float(getattr(x, f)) * u.scale(x, f, "m/s") for x, f in zip(msgs, ("TVN", "TVE", "TVD")))
+        pos, vel = (axes[0][0], axes[1][0], axes[2][0]), (axes[0][1], axes[1][1], axes[2][1])
         if not all(math.isfinite(v) for v in (*pos, *vel)):
             return None
-        return Reference(pos_enu_m=frames.ned_to_enu(pos), yaw_rad=own_yaw_enu,  # type: ignore[arg-type]
-                         vel_enu_m_s=frames.ned_to_enu(vel))  # type: ignore[arg-type]
+        return Reference(pos_enu_m=frames.ned_to_enu(pos), yaw_rad=own_yaw_enu, vel_enu_m_s=frames.ned_to_enu(vel))
 
     def _truth(self, t_us: int, st: Any) -> None:
         s2 = self._fresh("SIM2", t_us, TRUTH_MATCH_S)
         if s2 is None:
             return
-        u = self.units
-        p = u.vec(s2, ("PN", "PE", "PD"), "m")
+        (pn, pe, pd), vel_ned = s2
         off = self.offset or (0.0, 0.0, 0.0)
-        pos = frames.ned_to_enu((p[0] + off[0], p[1] + off[1], p[2] + off[2]))
-        vel = frames.ned_to_enu(u.vec(s2, ("VN", "VE", "VD"), "m/s"))
-        sim = self._fresh("SIM", t_us, TRUTH_MATCH_S)
-        euler = (math.nan, math.nan, math.nan)
-        if sim is not None:
-            try:
-                q = frames.quat_normalize((float(sim.Q1), float(sim.Q2), float(sim.Q3), float(sim.Q4)))
-                euler = frames.euler_from_quat(frames.quat_ned_frd_to_enu_flu(q))
-            except ValueError:
-                pass
+        pos = frames.ned_to_enu((pn + off[0], pe + off[1], pd + off[2]))
+        vel = frames.ned_to_enu(vel_ned)
         if not all(math.isfinite(v) for v in (*pos, *vel)):
             return
+        q = self._fresh("SIM", t_us, TRUTH_MATCH_S)
+        euler = (math.nan, math.nan, math.nan)
+        if q is not None:
+            try:
+                euler = frames.euler_from_quat(frames.quat_ned_frd_to_enu_flu(frames.quat_normalize(q)))
+            except ValueError:
+                pass
         self.truth_steps += 1
-        self.err_pos.rows.append(tuple(a - b for a, b in zip(st.pos_enu_m, pos)))  # type: ignore[arg-type]
-        self.err_vel.rows.append(tuple(a - b for a, b in zip(st.vel_enu_m_s, vel)))  # type: ignore[arg-type]
+        self.err_pos.rows.append((st.pos_enu_m[0] - pos[0], st.pos_enu_m[1] - pos[1], st.pos_enu_m[2] - pos[2]))
+        self.err_vel.rows.append((st.vel_enu_m_s[0] - vel[0], st.vel_enu_m_s[1] - vel[1],
+                                  st.vel_enu_m_s[2] - vel[2]))
         if all(math.isfinite(v) for v in euler):
             self.err_att.rows.append((st.euler_rad[0] - euler[0], st.euler_rad[1] - euler[1],
                                       wrap_pi(st.euler_rad[2] - euler[2])))
@@ -521,31 +561,6 @@ class _Replay:
                 "x_enu_m": pos[0], "y_enu_m": pos[1], "z_enu_m": pos[2], "vx_enu_m_s": vel[0],
                 "vy_enu_m_s": vel[1], "vz_enu_m_s": vel[2], "roll_enu_flu_rad": euler[0],
                 "pitch_enu_flu_rad": euler[1], "yaw_enu_rad": euler[2]})
-
-    # -- what the vehicle did -----------------------------------------------------------------
-    def beside(self, m: Any, name: str, t_us: int) -> None:
-        rec, u, t = self.rec, self.units, t_us * 1e-6
-        if rec is None:
-            return
-        self.now[0] = t
-        if name == "RATE":
-            p, q, r = u.vec(m, ("R", "P", "Y"), "rad/s")
-            rec.series(t, "/vehicle/rates", {"p_frd_rad_s": p, "q_frd_rad_s": q, "r_frd_rad_s": r})
-            des = u.vec(m, ("RDes", "PDes", "YDes"), "rad/s")
-            thrust = float(m.AOut) if "AOut" in m.fmt.colhash else math.nan
-            rec.setpoint(t, thrust, des, t_us // 1000, topic="/vehicle/setpoint")
-        elif name == "ATT":
-            d = u.vec(m, ("DesRoll", "DesPitch", "DesYaw"), "rad")
-            e = frames.euler_ned_frd_to_enu_flu(*d)
-            rec.series(t, "/vehicle/attitude_setpoint",
-                       {"roll_des_enu_flu_rad": e[0], "pitch_des_enu_flu_rad": e[1], "yaw_des_enu_rad": e[2]})
-        elif name == "RCOU":
-            rec.series(t, "/vehicle/servo_output", {f"servo{k}_raw_us": float(getattr(m, f"C{k}"))
-                                                    for k in range(1, 9) if f"C{k}" in m.fmt.colhash})
-        elif name == "GUIA":
-            g = u.vec(m, ("RollRt", "PitchRt", "YawRt"), "rad/s")
-            rec.series(t, "/vehicle/guided_target", {"thrust_norm": float(m.Thrust), "p_frd_rad_s": g[0],
-                                                     "q_frd_rad_s": g[1], "r_frd_rad_s": g[2]})
 
 
 def replay_dataflash(path: str | Path, settings: DaemonSettings, recorder: Recorder | None, *,
@@ -564,8 +579,9 @@ def replay_dataflash(path: str | Path, settings: DaemonSettings, recorder: Recor
     rp = _Replay(log, msgs, ekf, settings, recorder, gap_s, now)
     rp.offset = _home_to_origin(msgs, _origin(msgs))
     tf = _TimeFilter()
-    est1, estq, est4 = f"{ekf}1", _quat(ekf), f"{ekf}4"
-    pending: Any = None
+    est1, est4 = f"{ekf}1", f"{ekf}4"
+    aux = {_quat(ekf), "SIM", "SIM2", "RATE", "IMU", "GUIA", "PSCN", "PSCE", "PSCD", "ATT", "RCOU"}
+    pending: tuple[int, Vec, Vec, Vec] | None = None
     pending_t = 0
     t_lo = t_hi = None
     for m in msgs:
@@ -579,38 +595,27 @@ def replay_dataflash(path: str | Path, settings: DaemonSettings, recorder: Recor
                 pending = None
             t_lo = t_us if t_lo is None else min(t_lo, t_us)
             t_hi = t_us if t_hi is None else max(t_hi, t_us)
-            rp.used[name] += 1
             if name == est1:
-                c = _core(m)
-                if c == rp.primary:
-                    pending, pending_t = m, t_us
+                est = rp.estimate(m)
+                if est[0] == rp.primary:
+                    pending, pending_t = est, t_us
                 else:
-                    rp.skipped[f"{est1} of core {c} (not the primary)"] += 1
-            elif name == estq:
-                rp.latest[f"{estq}{_core(m)}"] = m
+                    rp.skipped[f"{est1} of core {est[0]} (not the primary)"] += 1
+            elif name in aux:
+                rp.absorb(m, name, t_us)
             elif name == est4:
                 if "PI" in m.fmt.colhash and int(m.PI) >= 0 and int(m.PI) != rp.primary:
                     old, rp.primary = rp.primary, int(m.PI)
                     if recorder is not None:
                         recorder.event(t_us * 1e-6, "event", f"EKF primary core {old} → {rp.primary}")
-            elif name in ("SIM2", "SIM", "RATE", "IMU", "GUIA", "PSCN", "PSCE", "PSCD"):
-                if name != "IMU" or _core_i(m) == 0:
-                    rp.latest[name] = m
-                if name in ("RATE", "GUIA"):
-                    rp.beside(m, name, t_us)
-                    rp.vehicle_sp += name == "RATE"
-            elif name in ("ATT", "RCOU"):
-                rp.beside(m, name, t_us)
             else:
                 now[0] = t_us * 1e-6
                 rp.tl.update(m, t_us * 1e-6, recorder)
-        except (ValueError, TypeError, AttributeError, IndexError, KeyError, OverflowError):
+            rp.used[name] += 1
+        except _FIELD_ERRORS:
             rp.skipped[f"unreadable fields in {name} (corrupt)"] += 1
     if pending is not None:
-        try:
-            rp.step(pending, pending_t)
-        except (ValueError, TypeError, AttributeError, IndexError, KeyError, OverflowError):
-            rp.skipped[f"unreadable fields in {est1} (corrupt)"] += 1
+        rp.step(pending, pending_t)
     return _report(path, log, rp, msgs, tf, t_lo, t_hi)
 
 
@@ -623,7 +628,7 @@ def _origin(msgs: list[Any]) -> tuple[float, float, float] | None:
         try:
             if m.fmt.name == "ORGN" and int(m.Type) == ORIGIN_EKF:
                 return float(m.Lat), float(m.Lng), float(m.Alt)
-        except (ValueError, TypeError, AttributeError):
+        except _FIELD_ERRORS:
             continue
     return None
 
