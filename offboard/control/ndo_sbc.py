@@ -9,7 +9,7 @@ with references (φd, θd, ψd):
 * ``output="rates"`` (offboard, ndo-sbc.md §7): stage 1 gives desired Euler rates α, mapped to
   body rates; u1 is sent as normalized thrust and the *sent* thrust is what the z observer sees.
 
-Choices where the paper is silent (documented in README "Control law choices"):
+Choices where the paper is silent (documented in docs/control-law.md):
 
 * Ω (gyroscopic term) is taken from the state, 0 when unknown; the observers absorb it (§6.5).
 * The observers are fed the applied inputs: limited u1, (ux, uy) *realized* by the measured
@@ -34,12 +34,7 @@ from offboard.control.filters import CriticallyDampedFilter
 from offboard.control.ndo import DisturbanceObserver, InputHistory
 from offboard.control.sliding import SlidingChannel
 from offboard.control.thrust_model import ThrustModel
-from offboard.control.thrust_vector import (
-    desired_angles,
-    euler_rates_to_body_rates,
-    limit_tilt,
-    virtual_inputs,
-)
+from offboard.control.thrust_vector import desired_angles, limit_tilt, virtual_inputs
 from offboard.control.types import (
     ControlOutput,
     ControlSignals,
@@ -48,6 +43,7 @@ from offboard.control.types import (
     require_finite,
     wrap_pi,
 )
+from offboard.frames import euler_rates_to_body_rates
 
 OutputMode = Literal["torque", "rates"]
 

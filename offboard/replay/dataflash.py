@@ -51,7 +51,7 @@ from typing import Any
 from pymavlink import mavutil
 
 from offboard import frames
-from offboard.control.types import Reference, wrap_pi
+from offboard.control.types import Reference
 from offboard.daemon.config import DaemonSettings
 from offboard.daemon.setpoint import RateSetpoint
 from offboard.recording.reader import LogError
@@ -555,7 +555,7 @@ class _Replay:
                                   st.vel_enu_m_s[2] - vel[2]))
         if all(math.isfinite(v) for v in euler):
             self.err_att.rows.append((st.euler_rad[0] - euler[0], st.euler_rad[1] - euler[1],
-                                      wrap_pi(st.euler_rad[2] - euler[2])))
+                                      frames.wrap_pi(st.euler_rad[2] - euler[2])))
         if self.rec is not None:
             self.rec.series(t_us * 1e-6, "/sim/truth", {
                 "x_enu_m": pos[0], "y_enu_m": pos[1], "z_enu_m": pos[2], "vx_enu_m_s": vel[0],
