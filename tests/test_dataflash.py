@@ -113,6 +113,23 @@ def test_without_xkq_the_attitude_is_xkf1s_euler_angles(tmp_path):
         np.testing.assert_allclose(got, eul, atol=math.radians(0.0051))  # logged in 0.01° steps
 
 
+@pytest.mark.parametrize("text", [False, True])
+def test_ekf2_logs_take_the_same_path(tmp_path, text):
+    p = tmp_path / ("ekf2.log" if text else "ekf2.bin")
+    c = write_synthetic_dataflash(p, ekf2=True, text=text)
+    out = tmp_path / "o" / "replay.mcap"
+    r = run_replay(p, out=out)
+    assert r["problems"] == [] and r["states"] == c.estimates == 216
+    assert r["estimate_from"].startswith("NKF1 core 0 (primary), attitude {'NKQ': 216}")
+    t_us = c.times_us[50]
+    pos, _, eul, _ = _expected_state(t_us * 1e-6 - c.t0_s)
+    st = _states(out)[round(t_us * 1e-6, 6)]
+    np.testing.assert_allclose(_xyz(st["pos_enu_m"]), pos, atol=2e-6)
+    np.testing.assert_allclose(_xyz(st["euler_rad"], ("roll", "pitch", "yaw")), eul, atol=2e-6)
+    d = log_info(p)
+    assert d["estimate"]["message"] == "NKF1" and d["estimate"]["samples"] == 216
+
+
 def test_text_log_replays_like_the_binary_one(replayed, tmp_path):
     r_bin, out_bin = replayed
     text = tmp_path / "synthetic.log"

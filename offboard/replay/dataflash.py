@@ -286,6 +286,12 @@ def _ekf(log: DataflashLog, msgs: list[Any] | None = None) -> str:
     return "NKF" if "XKF1" not in names and "NKF1" in names else "XKF"
 
 
+def _ekfs(log: DataflashLog, ekf: str) -> tuple[str, ...]:
+    """The EKF message prefixes to read: the one found, or both while the types are not known yet (a
+    log read message by message: its counts come with the reading)."""
+    return (ekf,) if log.counts else ("XKF", "NKF")
+
+
 def _quat(ekf: str) -> str:
     """The EKF's attitude quaternion message: XKQ (EKF3), NKQ (EKF2)."""
     return f"{ekf[0]}KQ"
@@ -315,9 +321,8 @@ def scan_dataflash(path: str | Path, gap_s: float = 0.5) -> dict[str, Any]:
     modes over time, arming, the law's parameters, the estimate's gaps, events, damage."""
     with open_dataflash(path) as log:
         ekf = _ekf(log)
-        msgs = log.read(TIMELINE | {f"{ekf}1", f"{ekf}4"})
-    if not log.counts.get("XKF1") and not log.counts.get("NKF1"):
-        ekf = _ekf(log, msgs)
+        msgs = log.read(TIMELINE | {f"{e}{k}" for e in _ekfs(log, ekf) for k in "14"})
+    ekf = _ekf(log, msgs)  # the counts are known now (read message by message: only after reading)
     tl = _Timeline(log, msgs)
     tf = _TimeFilter()
     t_lo = t_hi = None
@@ -568,13 +573,12 @@ def replay_dataflash(path: str | Path, settings: DaemonSettings, recorder: Recor
     """Open-loop replay of a DataFlash log (module docstring); returns the report (``replay.json``)."""
     with open_dataflash(path) as log:
         ekf = _ekf(log)
-        types = TIMELINE | {f"{ekf}1", _quat(ekf), f"{ekf}4", "RATE", "ATT", "GUIA", "PSCN", "PSCE", "PSCD",
-                            "RCOU", "SIM"}
+        types = TIMELINE | {"RATE", "ATT", "GUIA", "PSCN", "PSCE", "PSCD", "RCOU", "SIM"}
+        types |= {t for e in _ekfs(log, ekf) for t in (f"{e}1", _quat(e), f"{e}4")}
         if not log.counts or not log.counts.get("RATE"):
             types |= {"IMU"}  # only needed without RATE
         msgs = log.read(types, sample={"SIM2"}, at={f"{ekf}1"})
-    if not log.counts.get("XKF1") and not log.counts.get("NKF1"):
-        ekf = _ekf(log, msgs)
+    ekf = _ekf(log, msgs)  # the counts are known now (read message by message: only after reading)
     now = clock if clock is not None else [0.0]
     rp = _Replay(log, msgs, ekf, settings, recorder, gap_s, now)
     rp.offset = _home_to_origin(msgs, _origin(msgs))

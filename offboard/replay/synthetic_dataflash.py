@@ -40,6 +40,12 @@ FORMATS: dict[str, tuple[int, str, str, str | None, str | None]] = {
     "XKQ": (52, "QBffff", "TimeUS,C,Q1,Q2,Q3,Q4", "s#????", "F-????"),
     "XKF4": (47, "QBcccccfffHBIHb", "TimeUS,C,SV,SP,SH,SM,SVT,errRP,OFN,OFE,FS,TS,SS,GPS,PI",
              "s#------mm-----", "F-BBBBB-??-----"),
+    # EKF2's (AP_NavEKF2/LogStructure.h): the same fields under other names and ids.
+    "NKF1": (144, "QBccCfffffffccce", "TimeUS,C,Roll,Pitch,Yaw,VN,VE,VD,dPD,PN,PE,PD,GX,GY,GZ,OH",
+             "s#ddhnnnnmmmkkkm", "F-BBB0000000BBBB"),
+    "NKQ": (152, "QBffff", "TimeUS,C,Q1,Q2,Q3,Q4", "s#????", "F-????"),
+    "NKF4": (147, "QBcccccfffHBIHb", "TimeUS,C,SV,SP,SH,SM,SVT,errRP,OFN,OFE,FS,TS,SS,GPS,PI",
+             "s#------mm-----", "F-BBBBB-??-----"),
     "RATE": (75, "Qfffffffffffff", "TimeUS,RDes,R,ROut,PDes,P,POut,YDes,Y,YOut,ADes,A,AOut,AOutSlew",
              "skk-kk-kk-oo--", "F?????????BB--"),
     "ATT": (72, "QffffffB", "TimeUS,DesRoll,Roll,DesPitch,Pitch,DesYaw,Yaw,AEKF", "sddddhh-", "F000000-"),
@@ -156,11 +162,12 @@ class DataflashCounts:
 def write_synthetic_dataflash(path: str | Path, *, text: bool = False, units: bool = True, rate_hz: float = 20.0,
                               duration_s: float = 12.0, t0_s: float = 30.0, gap: tuple[float, float] = (3.0, 4.2),
                               reboot: bool = False, psc_in_cm: bool = False,
-                              quaternion: bool = True) -> DataflashCounts:
+                              quaternion: bool = True, ekf2: bool = False) -> DataflashCounts:
     """Write the synthetic log (module docstring); return what it holds. Vehicle time is ``t0_s`` + t.
     With *reboot*, a second boot follows in the same file (TimeUS from 5 s again, 2 s of estimates);
     with *psc_in_cm*, PSCN/E/D are logged in cm (units ``cm``, as older ArduCopters did); without
-    *quaternion*, no XKQ (the attitude then comes from XKF1's Euler angles, 0.01° steps)."""
+    *quaternion*, no XKQ (the attitude then comes from XKF1's Euler angles, 0.01° steps); with *ekf2*,
+    EKF2's NKF1 / NKQ / NKF4 instead of EKF3's XKF1 / XKQ / XKF4."""
     # Logged in cm: the same unit ids with the multiplier 'B' (0.01), which DFReader turns into cm, cm/s.
     w = DataflashWriter(text=text, units=units,
                         mult_ids={f"PSC{a}": "FBBBBBBBBB" for a in "NED"} if psc_in_cm else None)
@@ -180,6 +187,7 @@ def write_synthetic_dataflash(path: str | Path, *, text: bool = False, units: bo
     dt = 1.0 / rate_hz
     n = round(duration_s * rate_hz)
     lat0, lon0, alt0 = ORIGIN
+    c.extra["ekf"] = "NKF" if ekf2 else "XKF"
     for k in range(n):
         t = k * dt
         if gap[0] <= t < gap[1]:
@@ -216,17 +224,18 @@ def _log_tick(w: DataflashWriter, c: DataflashCounts, t_us: int, t: float, psc_i
               origin: tuple[float, float, float]) -> None:
     """One 'logging loop' at TimeUS *t_us*: both EKF cores, ATT, RATE, RCOU, PSC* (in LAND), SIM, SIM2."""
     pos, vel, eul, rates = _truth(t)
+    ekf = c.extra.get("ekf", "XKF")
     deg = [math.degrees(a) for a in eul]
     yaw360 = deg[2] % 360.0
     q = frames.quat_from_euler(*eul)
     for core, shift in ((0, 0.0), (1, 100.0)):  # core 1 is 100 m off: using it would show
-        w.write("XKF4", t_us, core, 0.1, 0.1, 0.1, 0.1, 0.0, 0.0, 0.0, 0.0, 0, 0, 0, 0, 0)
-        w.write("XKF1", t_us, core, deg[0], deg[1], yaw360, *vel, vel[2], pos[0] + shift, pos[1], pos[2],
+        w.write(f"{ekf}4", t_us, core, 0.1, 0.1, 0.1, 0.1, 0.0, 0.0, 0.0, 0.0, 0, 0, 0, 0, 0)
+        w.write(f"{ekf}1", t_us, core, deg[0], deg[1], yaw360, *vel, vel[2], pos[0] + shift, pos[1], pos[2],
                 0.0, 0.0, 0.0, origin[2])
         if core == 0:
             c.estimate_end_bytes.append(w.size)
         if quaternion:
-            w.write("XKQ", t_us, core, *q)
+            w.write(f"{ekf[0]}KQ", t_us, core, *q)
     c.estimates += 1
     c.times_us.append(t_us)
     w.write("ATT", t_us, deg[0] + 1.0, deg[0], deg[1] - 1.0, deg[1], yaw360, yaw360, 3)
