@@ -24,6 +24,9 @@ Sections of ``bench.json`` (``results`` keys are ``section.name_unit``) and the 
   at R Hz: worst peer's rate, arrival-interval p50 / p99 / max, simulated / wall time, missed samples
   (:mod:`offboard.bench.clients`; skipped with ``--no-realtime``);
 * ``replay``: replay throughput of a 250 Hz recording (:mod:`offboard.bench.replay`);
+* ``dataflash_replay``: ``offboard replay`` of the real ArduCopter SITL session's DataFlash log
+  (``../shared/sitl``; a synthetic log without it), as multiples of real time by wall and by CPU
+  time (:mod:`offboard.bench.dataflash`);
 * ``memory``: peak resident set size of the bench process (``ru_maxrss``; everything in-process: the
   law, the simulations, the daemon, the replays), its peak after each section, and the peaks of the
   ``sitl-mock`` and flooder subprocesses (``VmHWM`` from ``/proc``: a child's ``ru_maxrss`` would

@@ -78,6 +78,12 @@ def _replay(quick: bool) -> dict[str, float]:
     return {k: v for k, v in r.items() if k != "rate_hz"}
 
 
+def _dataflash_replay(quick: bool) -> dict[str, Any]:
+    from offboard.bench.dataflash import run
+
+    return run(1 if quick else 3)
+
+
 # -- machine, memory ---------------------------------------------------------------------------
 def _cpu_model() -> str:
     try:
@@ -149,6 +155,7 @@ def run_bench(out_dir: Path | None = DEFAULT_OUT, quick: bool = False, realtime:
                      (f"daemon_flood_{r}hz", lambda: _daemon_realtime(rate_hz, flood_fps, quick)),
                      (f"mock_realtime_clients_{r}hz", lambda: _mock_clients(rate_hz, quick))]
     sections.append(("replay", lambda: _replay(quick)))
+    sections.append(("dataflash_replay", lambda: _dataflash_replay(quick)))
     peak_after: dict[str, float] = {}
     for name, fn in sections:
         log(f"[bench] {name} ...")
