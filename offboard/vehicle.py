@@ -9,18 +9,21 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Literal
 
 from offboard.conf import bounds, config_file
 
 
 @dataclass(frozen=True, slots=True)
 class RateControlGains:
-    """Body-rate PID of the mock's inner loop, PX4 ``mc_rate_control`` style, per FRD axis.
+    """Body-rate PID of the mock's inner loop, per FRD axis: PX4 ``mc_rate_control`` or ArduPilot ``AC_PID``.
 
     Each field is a (roll, pitch, yaw) triple about the body FRD axes. The output is a *normalized*
     torque (−1..1 per axis, the mixer's input), so P and FF are in normalized torque per rad/s,
     I in normalized torque per rad (per rad/s·s), D in normalized torque per rad/s². PX4 names:
-    MC_ROLLRATE_P/I/D/FF, MC_PITCHRATE_*, MC_YAWRATE_*, MC_RR/PR/YR_INT_LIM (with MC_*RATE_K = 1).
+    MC_ROLLRATE_P/I/D/FF, MC_PITCHRATE_*, MC_YAWRATE_*, MC_RR/PR/YR_INT_LIM (with MC_*RATE_K = 1);
+    ArduPilot names: ATC_RAT_RLL/PIT/YAW_P/I/D/FF/IMAX/FLTT/FLTE/FLTD and INS_GYRO_FILTER
+    (:mod:`sitl_mock.rate_control` states both structures).
     """
 
     p: tuple[float, float, float] = field(metadata=bounds(ge=0))
@@ -33,6 +36,24 @@ class RateControlGains:
     yaw_torque_cutoff_hz: float = field(default=0.0, metadata=bounds(ge=0))
     #: First-order low-pass on the rate error per axis, Hz (ArduPilot ATC_RAT_*_FLTE; 0: off).
     error_cutoff_hz: tuple[float, float, float] = field(default=(0.0, 0.0, 0.0), metadata=bounds(ge=0))
+    #: ``px4``: D on the measured angular acceleration, I faded with the error (PX4 rate_control.cpp);
+    #: ``ardupilot``: AC_PID::update_all — filtered target, filtered error, D on the filtered error's
+    #: derivative, I on the filtered error, on a low-passed gyro.
+    style: Literal["px4", "ardupilot"] = "px4"
+    #: ``ardupilot`` only: first-order low-pass on the rate target per axis, Hz (ATC_RAT_*_FLTT; 0: off).
+    target_cutoff_hz: tuple[float, float, float] = field(default=(0.0, 0.0, 0.0), metadata=bounds(ge=0))
+    #: ``ardupilot`` only: first-order low-pass on the D term's derivative per axis, Hz (ATC_RAT_*_FLTD; 0: off).
+    derivative_cutoff_hz: tuple[float, float, float] = field(default=(0.0, 0.0, 0.0), metadata=bounds(ge=0))
+    #: ``ardupilot`` only: 2-pole Butterworth low-pass on the gyro the loop reads, Hz (INS_GYRO_FILTER; 0: off).
+    gyro_cutoff_hz: float = field(default=0.0, metadata=bounds(ge=0))
+
+    def __post_init__(self) -> None:
+        if self.style == "px4" and (any(self.target_cutoff_hz) or any(self.derivative_cutoff_hz)
+                                    or self.gyro_cutoff_hz):
+            raise ValueError("target_cutoff_hz, derivative_cutoff_hz and gyro_cutoff_hz belong to style "
+                             "'ardupilot' (ArduPilot's AC_PID); the 'px4' rate loop has none of them")
+        if self.style == "ardupilot" and self.yaw_torque_cutoff_hz:
+            raise ValueError("yaw_torque_cutoff_hz is PX4's MC_YAW_TQ_CUTOFF; style 'ardupilot' has none")
 
 
 @dataclass(frozen=True, slots=True)

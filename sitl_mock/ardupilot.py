@@ -34,8 +34,8 @@ from typing import ClassVar
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from offboard.frames import quat_mul
 from sitl_mock import telemetry as tm
+from sitl_mock.ac_attitude import BodyRateInput
 from sitl_mock.autopilot import (
     ATTITUDE_IGNORE,
     PITCH_RATE_IGNORE,
@@ -46,6 +46,7 @@ from sitl_mock.autopilot import (
     Msg,
     ParamSpec,
 )
+from sitl_mock.config import MockConfig
 from sitl_mock.guidance import IDLE, ZERO3, Command, Quat, Vec3, level_quat, yaw_ned_of
 from sitl_mock.personality import LinkPort as Link
 from sitl_mock.personality import VehiclePort, register
@@ -77,25 +78,24 @@ _NEEDS_EKF = frozenset({mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, mavlink.MAVLI
                         mavlink.MAVLINK_MSG_ID_HOME_POSITION})
 
 
-#: AC_AttitudeControl's rate-input time constant when the mode sets none (``MAX(input_tc, 0.01)``), s.
-_INPUT_TC_S = 0.01
-
-
 def _finite(*v: float) -> bool:
     return all(math.isfinite(x) for x in v)
 
 
-def _integrate(q: Quat, omega_frd_rad_s: Vec3, dt_s: float) -> Quat:
-    """q ⊗ exp(½ ω dt): the attitude after turning at body rates ω for dt, normalized."""
-    wx, wy, wz = omega_frd_rad_s
-    n = math.sqrt(wx * wx + wy * wy + wz * wz)
-    if n < 1e-12:
-        return q
-    half = 0.5 * n * dt_s
-    s = math.sin(half) / n
-    r = quat_mul(q, (math.cos(half), wx * s, wy * s, wz * s))
-    m = math.sqrt(sum(c * c for c in r))
-    return (r[0] / m, r[1] / m, r[2] / m, r[3] / m)
+def _rate_yaw_p(cfg: MockConfig) -> float:
+    """ATC_RAT_YAW_P: the vehicle's rate loop's yaw P (it bounds the heading error)."""
+    af = cfg.plant.airframe
+    return af.rate_control.p[2] if af is not None else 0.0
+
+
+def body_rate_input(cfg: MockConfig) -> BodyRateInput:
+    """ArduCopter's body-rate input path with *cfg*'s parameters: ATC_ANG_*_P (``position_control.att_p``),
+    ATC_ACCEL_R/P/Y_MAX (``ardupilot.params``, cdeg/s²) and the vehicle's ATC_RAT_YAW_P."""
+    assert cfg.ardupilot is not None
+    p = cfg.ardupilot.params
+    accel = (math.radians(p.ATC_ACCEL_R_MAX / 100.0), math.radians(p.ATC_ACCEL_P_MAX / 100.0),
+             math.radians(p.ATC_ACCEL_Y_MAX / 100.0))
+    return BodyRateInput(cfg.position_control.att_p, accel, _rate_yaw_p(cfg))
 
 
 @register("ardupilot")
@@ -117,14 +117,11 @@ class ArduPilot(Autopilot):
         self.guided_sub = "pos"
         self._angle_q: Quat | None = None
         self._angle_rates: Vec3 = ZERO3
-        #: AC_AttitudeControl's attitude target (FRD→NED) and shaped body-rate target (rad/s), for body-rate
-        #: attitude targets (attitude ignored): see :meth:`_body_rate_control`.
-        self._att_target: Quat = (1.0, 0.0, 0.0, 0.0)
-        self._rate_target: Vec3 = ZERO3
-        self._accel_max = (0.0, 0.0, 0.0)
+        #: AC_AttitudeControl's body-rate input path (attitude target, shaped rate target) for body-rate
+        #: attitude targets (attitude ignored): :mod:`sitl_mock.ac_attitude`.
+        self._rate_input = body_rate_input(self.cfg)
         for name in ("ATC_ACCEL_R_MAX", "ATC_ACCEL_P_MAX", "ATC_ACCEL_Y_MAX"):
-            self.params[name].on_set = lambda v: self._cache_accel()
-        self._cache_accel()
+            self.params[name].on_set = lambda v: self._rate_input.set_accel_max(self._accel_max(), self._rate_yaw_p())
         self._angle_value = 0.0  # thrust (use_thrust) or climb rate up, m/s
         self._angle_use_thrust = False
         self._angle_t_us = 0
@@ -314,8 +311,7 @@ class ArduPilot(Autopilot):
             self.enter_task("angle", self.veh.t_us)
             self._z_target = self.nav.pos_ned_m[2]
             # AC_AttitudeControl starts its targets from where the vehicle is (by its estimate).
-            self._att_target = self.nav.q_ned_frd
-            self._rate_target = self.nav.omega_frd_rad_s
+            self._rate_input.reset(self.nav.q_ned_frd, self.nav.omega_frd_rad_s)
         if self._angle_use_thrust and not use_thrust:
             self._z_target = self.nav.pos_ned_m[2]
         self._angle_q, self._angle_rates, self._angle_value = q, rates, value
@@ -460,27 +456,21 @@ class ArduPilot(Autopilot):
         self._z_target = min(self._z_target, 0.0)
         return self.guidance.climb_thrust(t_us, self.nav, self._z_target, climb_down), rates
 
-    def _cache_accel(self) -> None:
+    def _accel_max(self) -> Vec3:
         """ATC_ACCEL_R/P/Y_MAX, cdeg/s² → rad/s² (0: no limit)."""
-        self._accel_max = tuple(math.radians(float(self.param(n)) / 100.0)  # type: ignore[assignment]
-                                for n in ("ATC_ACCEL_R_MAX", "ATC_ACCEL_P_MAX", "ATC_ACCEL_Y_MAX"))
+        r, p, y = (math.radians(float(self.param(n)) / 100.0) for n in ("ATC_ACCEL_R_MAX", "ATC_ACCEL_P_MAX",
+                                                                            "ATC_ACCEL_Y_MAX"))
+        return (r, p, y)
+
+    def _rate_yaw_p(self) -> float:
+        return _rate_yaw_p(self.cfg)
 
     def _body_rate_control(self, rates_frd_rad_s: Vec3) -> Vec3:
-        """ArduCopter's ``AC_AttitudeControl::input_rate_bf_roll_pitch_yaw`` + ``attitude_controller_run_quat``:
-        the body-rate target is shaped (first order, ``_INPUT_TC_S``, then acceleration-limited by
-        ATC_ACCEL_*_MAX), integrated into an attitude target, and flown as that rate fed forward plus
-        ATC_ANG_*_P on the attitude error — so a lagging vehicle catches up with the integrated
-        target (the feed-forward is not rotated into the body frame: the error stays small)."""
-        dt = self.veh.dt_us * 1e-6
-        shaped = []
-        for k in range(3):
-            prev = self._rate_target[k]
-            want = prev + (rates_frd_rad_s[k] - prev) * min(1.0, dt / _INPUT_TC_S)
-            lim = self._accel_max[k] * dt
-            shaped.append(max(prev - lim, min(prev + lim, want)) if lim > 0.0 else want)
-        self._rate_target = (shaped[0], shaped[1], shaped[2])
-        self._att_target = _integrate(self._att_target, self._rate_target, dt)
-        return self.guidance.attitude_rates(self.nav.q_ned_frd, self._att_target, self._rate_target)
+        """ArduCopter's ``input_rate_bf_roll_pitch_yaw_rads`` + ``attitude_controller_run_quat`` on the
+        estimate (:class:`~sitl_mock.ac_attitude.BodyRateInput`): the command integrated into an
+        attitude target, flown as that rate fed forward plus ATC_ANG_*_P on the attitude error."""
+        nav = self.nav
+        return self._rate_input.update(rates_frd_rad_s, nav.q_ned_frd, nav.omega_frd_rad_s, self.veh.dt_us * 1e-6)
 
     def _fly_takeoff(self, t_us: int) -> Command:
         if self._task != "takeoff":  # spooling up since the ACK (task "idle"), then climbing

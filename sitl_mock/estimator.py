@@ -22,7 +22,9 @@ PX4's EKF output, and a law that differentiates velocity (the NDO) sees exactly 
 Position and velocity errors are independent processes, as measured: PX4's estimated velocity is
 0.1-0.4 m/s off while the derivative of its estimated position is only 0.05-0.1 m/s off, so the
 two are *not* kinematically consistent. Attitude errors are added to the ZYX Euler angles (FRD
-from NED). Body rates are the gyro's: truth plus white noise ``gyro_noise_rad_s`` per sample.
+from NED). Body rates are the gyro's: the rate loop's filtered gyro (ArduPilot's INS_GYRO_FILTER, the
+``gyro_frd_rad_s`` of :class:`~sitl_mock.multirotor.Multirotor`; truth without a filter) plus white
+noise ``gyro_noise_rad_s`` per sample.
 
 **Publication.** The estimate is published at ``position_rate_hz`` (position + velocity; PX4 SIH:
 125 Hz, ``vehicle_local_position``) and ``attitude_rate_hz`` (``vehicle_attitude``: 250 Hz), at
@@ -219,7 +221,7 @@ class Estimator:
 
     def _truth(self, t_us: int) -> tuple[int, Vec3, Vec3, Quat, Vec3]:
         p = self.phys
-        now = (t_us, p.pos_ned_m, p.vel_ned_m_s, p.q_ned_frd, p.omega_frd_rad_s)
+        now = (t_us, p.pos_ned_m, p.vel_ned_m_s, p.q_ned_frd, p.gyro_frd_rad_s)
         if self._delay_us <= 0:
             return now
         hist = self._hist

@@ -53,6 +53,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from offboard.frames import euler_from_quat, quat_from_euler
 from offboard.mavlink.codec import MavCodec, split_frames, x25crc
 from offboard.recording.reader import McapRecording
+from sitl_mock.ac_attitude import BodyRateInput
+from sitl_mock.ardupilot import body_rate_input
 from sitl_mock.config import MockConfig, load_mock_config
 from sitl_mock.estimator import Estimator, error_statistics
 from sitl_mock.guidance import Guidance
@@ -222,11 +224,19 @@ def hover_window(flight: FlightRecord, min_s: float = 8.0) -> tuple[float, float
     return t0, t1
 
 
-def replay_rates(flight: FlightRecord, plant: Any, t0: float, t1: float, dt_s: float = 0.001) -> np.ndarray:
+def replay_rates(flight: FlightRecord, plant: Any, t0: float, t1: float, dt_s: float = 0.001,
+                 rate_input: BodyRateInput | None = None, setpoints: np.ndarray | None = None) -> np.ndarray:
     """Fly the recorded setpoints in [t0, t1) open loop on the mock's physics for *plant*, from the
-    recorded attitude, rates and velocity at t0 (rotors at hover speed); returns (t, p, q, r) at
-    the recorded ATTITUDE times."""
-    att, pos, sp = flight.attitude, flight.position, flight.setpoints
+    recorded attitude, rates and velocity at t0 (rotors at hover speed); returns (t, p, q, r) of
+    the gyro the autopilot reports (:attr:`Multirotor.gyro_frd_rad_s`) at the recorded ATTITUDE times.
+
+    *rate_input*: the autopilot's own stage between the body-rate setpoint and its rate loop —
+    ArduCopter's (:func:`sitl_mock.ardupilot.body_rate_input`: the command integrated into an
+    attitude target flown with ATC_ANG_*_P, on the true attitude); None: the setpoint goes straight
+    to the rate loop (PX4). *setpoints* (t, p, q, r, thrust) replace the recorded ones: what the
+    vehicle received, on its clock (ArduPilot's GUIA log, :func:`ardupilot_guided_targets`)."""
+    att, pos = flight.attitude, flight.position
+    sp = flight.setpoints if setpoints is None else setpoints
     phys = Multirotor(plant, dt_s=dt_s)
     a0 = att[np.searchsorted(att[:, 0], t0)]
     v0 = pos[np.searchsorted(pos[:, 0], t0)]
@@ -235,6 +245,8 @@ def replay_rates(flight: FlightRecord, plant: Any, t0: float, t1: float, dt_s: f
                                q_ned_frd=quat_from_euler(float(a0[1]), float(a0[2]), float(a0[3])),
                                omega_frd_rad_s=(float(a0[4]), float(a0[5]), float(a0[6])),
                                rotor_rad_s=hover.rotor_rad_s))
+    if rate_input is not None:
+        rate_input.reset(phys.q_ned_frd, phys.omega_frd_rad_s)
     times = att[(att[:, 0] >= t0) & (att[:, 0] < t1), 0]
     out = np.empty((len(times), 4))
     t = t0
@@ -244,9 +256,12 @@ def replay_rates(flight: FlightRecord, plant: Any, t0: float, t1: float, dt_s: f
             while j + 1 < len(sp) and sp[j + 1, 0] <= t:
                 j += 1
             s = sp[j]
-            phys.step(float(s[4]), (float(s[1]), float(s[2]), float(s[3])))
+            rates = (float(s[1]), float(s[2]), float(s[3]))
+            if rate_input is not None:
+                rates = rate_input.update(rates, phys.q_ned_frd, phys.gyro_frd_rad_s, dt_s)
+            phys.step(float(s[4]), rates)
             t += dt_s
-        out[k] = (tm, *phys.omega_frd_rad_s)
+        out[k] = (tm, *phys.gyro_frd_rad_s)
     return out
 
 
@@ -508,6 +523,9 @@ TOL_HOVER_THRUST = 0.01  #: normalized thrust
 TOL_CLIMB_M = 1.0  #: the issue's ±1 m on the 2 s climb
 TOL_MAVSDK_REL = 0.20  #: the issue's ±20 % on the MAVSDK climb and turn
 TOL_RATE_LAG_REL = 0.25  #: the body-rate lag τ + delay, every axis
+#: ArduPilot body-rate replay: ‖mock − real‖/‖real‖; two equal sinusoids φ apart differ by 2 sin(φ/2),
+#: so 0.2 is a phase error of 11.5° (or a gain error of 20 %) where the response carries its energy.
+TOL_REPLAY_ERROR = 0.2
 MIN_FIT_R2 = 0.9  #: a real fit explaining less than this is not compared (listed as not identifiable)
 #: Setpoints smaller than this (RMS over the window, rad/s) do not excite the axis above the vehicle's
 #: own disturbances and estimator noise: the fit then says nothing about the rate loop (not compared).
@@ -533,22 +551,64 @@ def _truth_rates(flight: FlightRecord) -> np.ndarray | None:
     return None
 
 
-def _rate_rows(table: Table, flight: FlightRecord, plant: Any, notes: list[str]) -> None:
+def ardupilot_guided_targets(bin_path: Path) -> np.ndarray:
+    """Every attitude target ArduCopter's GUIDED accepted, from its DataFlash log: GUIA records
+    (``Log_Write_Guided_Attitude_Target``, written on receipt), as (t_s on the vehicle's clock, p, q, r
+    FRD rad/s, thrust); empty without GUIA records."""
+    from pymavlink import DFReader
+
+    log = DFReader.DFReader_binary(str(bin_path), zero_time_base=False)
+    rows = []
+    while (m := log.recv_match(type="GUIA")) is not None:
+        rows.append((m.TimeUS * 1e-6, math.radians(m.RollRt), math.radians(m.PitchRt), math.radians(m.YawRt),
+                     float(m.Thrust)))
+    return np.array(rows).reshape(-1, 5)
+
+
+def replay_error(t_meas: np.ndarray, w: np.ndarray, t_mock: np.ndarray, w_mock: np.ndarray,
+                 t0: float, t1: float) -> float:
+    """‖mock − real‖ / ‖real‖ (RMS) of a body-rate response over [t0, t1), at the real samples."""
+    m = (t_meas >= t0) & (t_meas < t1)
+    real = w[m]
+    diff = np.interp(t_meas[m], t_mock, w_mock) - real
+    return float(np.sqrt(np.mean(diff * diff)) / np.sqrt(np.mean(real * real)))
+
+
+def _rate_rows(table: Table, flight: FlightRecord, cfg: MockConfig, notes: list[str],
+               received: np.ndarray | None = None) -> None:
+    """PX4: the first-order lag fit, real vs mock (``rate_lag_<axis>_ms``). ArduPilot: the replay error
+    of the mock flying what the vehicle received (*received*: GUIA, when the log covers the window)
+    through ArduCopter's body-rate path (``rate_replay_error_<axis>``): a first-order fit of that
+    attitude-integrating, acceleration-limited response is ill-conditioned (docs/mock-fidelity.md)."""
     t0, t1 = hover_window(flight)
     w0, w1 = t0, min(t1, t0 + RATE_WINDOW_S)
     truth = _truth_rates(flight) if flight.autopilot == "px4" else None
     meas = truth if truth is not None else flight.attitude[:, [0, 4, 5, 6]]
     source = "SIH truth (ULog)" if truth is not None else "ATTITUDE"
-    notes.append(f"{flight.path.stem}: body rates from {source}")
-    mock = replay_rates(flight, plant, w0, w1)
     sp = flight.setpoints
     name = flight.path.stem
+    if flight.autopilot == "ardupilot":
+        covered = received is not None and len(received) > 1 and received[0, 0] <= w0 and received[-1, 0] >= w1
+        if covered:
+            assert received is not None
+            sp = received
+        notes.append(f"{name}: body rates from ATTITUDE, input "
+                     + ("GUIA (DataFlash: what GUIDED received, on the vehicle's clock)" if covered else
+                        "the recorded setpoints (no DataFlash GUIA over the window)"))
+        mock = replay_rates(flight, cfg.plant, w0, w1, rate_input=body_rate_input(cfg), setpoints=sp)
+    else:
+        notes.append(f"{name}: body rates from {source}")
+        mock = replay_rates(flight, cfg.plant, w0, w1)
     window = (sp[:, 0] >= w0) & (sp[:, 0] < w1)
     for ax, axis in enumerate(AXES):
         excitation = float(np.std(sp[window, 1 + ax]))
         if excitation < MIN_EXCITATION_RAD_S:
             notes.append(f"{name}: {axis} setpoints too small to excite the rate loop "
                          f"({excitation:.3f} < {MIN_EXCITATION_RAD_S} rad/s RMS); not compared")
+            continue
+        if flight.autopilot == "ardupilot":
+            err = replay_error(meas[:, 0], meas[:, 1 + ax], mock[:, 0], mock[:, 1 + ax], w0 + 0.5, w1)
+            table.add(name, f"rate_replay_error_{axis}", 0.0, err, f"≤ {TOL_REPLAY_ERROR}", err <= TOL_REPLAY_ERROR)
             continue
         real = fit_rate_response(meas[:, 0], meas[:, 1 + ax], sp[:, 0], sp[:, 1 + ax], w0 + 0.5, w1)
         fit = fit_rate_response(mock[:, 0], mock[:, 1 + ax], sp[:, 0], sp[:, 1 + ax], w0 + 0.5, w1)
@@ -577,6 +637,10 @@ def evaluate(recordings: str | Path, notes: list[str] | None = None) -> Table:
             flights[flight.autopilot].append(flight)
     if not any(flights.values()):
         raise FileNotFoundError(f"no px4-*.mcap / ardupilot-*.mcap recordings in {root}")
+    received = None  # ArduCopter's GUIA log of the session (what GUIDED received), when present
+    for bin_path in sorted(root.glob("ardupilot-*.BIN")):
+        targets = ardupilot_guided_targets(bin_path)
+        received = targets if received is None else np.vstack([received, targets])
     for personality, group in flights.items():
         if not group:
             continue
@@ -591,7 +655,7 @@ def evaluate(recordings: str | Path, notes: list[str] | None = None) -> Table:
                 real = float(sp[(sp[:, 0] >= t0) & (sp[:, 0] < t1), 4].mean())
                 table.add(name, "hover_thrust", real, hover, f"±{TOL_HOVER_THRUST}",
                           within_abs(real, hover, TOL_HOVER_THRUST))
-            _rate_rows(table, flight, plant, notes)
+            _rate_rows(table, flight, cfg, notes, received if personality == "ardupilot" else None)
             hold = flight.hold_window()
             ulg = flight.path.with_suffix(".ulg")
             if personality == "px4" and hold is not None and ulg.is_file():

@@ -80,7 +80,7 @@ from offboard.conf import Layers, build
 from offboard.frames import enu_to_ned, flu_to_frd
 from offboard.vehicle import VehicleParams, vehicle_file
 from sitl_mock.disturbances import DisturbanceSet
-from sitl_mock.rate_control import RateControl, mix_quad_x
+from sitl_mock.rate_control import make_rate_control, mix_quad_x
 
 Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]
@@ -190,7 +190,7 @@ class Multirotor:
             MPC_THR_MIN + 0.3 * (params.hover_throttle - MPC_THR_MIN), af.land_detect_time_s,
             *af.angular_damping_n_m_per_rad_s,
         )
-        self._rate = RateControl(af.rate_control)
+        self._rate = make_rate_control(af.rate_control)
         self.reset(initial if initial is not None else MultirotorState())
 
     # ----------------------------------------------------------------------------------- state
@@ -316,6 +316,13 @@ class Multirotor:
     @property
     def omega_frd_rad_s(self) -> Vec3:
         return (self._x[10], self._x[11], self._x[12])
+
+    @property
+    def gyro_frd_rad_s(self) -> Vec3:
+        """What the autopilot's gyro reads after its filter (ArduPilot INS_GYRO_FILTER, when the rate
+        loop has one), FRD rad/s; the true body rates otherwise."""
+        g = getattr(self._rate, "gyro", None)
+        return g if g is not None else (self._x[10], self._x[11], self._x[12])
 
     @property
     def rotor_rad_s(self) -> Rotors:

@@ -1,4 +1,7 @@
-"""PX4-style body-rate PID and quad-X mixer: (thrust 0..1, rate setpoint FRD) → motor commands 0..1.
+"""Body-rate PIDs (PX4 and ArduPilot) and the quad-X mixer: (thrust 0..1, rate setpoint FRD) → motor commands 0..1.
+
+:func:`make_rate_control` builds the loop a vehicle file's ``rate_control.style`` names:
+:class:`RateControl` (``px4``) or :class:`ArduPilotRateControl` (``ardupilot``).
 
 :class:`RateControl` follows PX4 ``src/lib/rate_control/rate_control.cpp``::
 
@@ -27,6 +30,21 @@ Optional stages (``RateControlGains``; all off by default, and then they cost no
 Priorities when a motor saturates: thrust is only ever *reduced* (never raised to make room), then
 roll and pitch are scaled back, then yaw (allowed 15 % over the top), then thrust reduced again; the
 result is clipped to [0, 1].
+
+:class:`ArduPilotRateControl` follows ArduCopter's ``AC_AttitudeControl_Multi::rate_controller_run``,
+one ``AC_PID::update_all`` per axis (``libraries/AC_PID/AC_PID.cpp``) on the gyro after
+INS_GYRO_FILTER (``LowPassFilter2p``, a 2-pole Butterworth at the IMU rate)::
+
+    ω_f = LPF2p(ω)                                   (gyro_cutoff_hz)
+    T  += α_T (ω_sp − T)                             (target_cutoff_hz, ATC_RAT_*_FLTT)
+    E  += α_E ((T − ω_f) − E)                        (error_cutoff_hz, FLTE)
+    D  += α_D ((E − E_prev)/dt − D)                  (derivative_cutoff_hz, FLTD)
+    I  += I_gain E dt   unless the mixer saturated the axis and that would grow |I|;  |I| ≤ IMAX
+    τ   = P E + I + D_gain D + FF T                  (clipped to [−1, 1])
+
+α = dt / (dt + 1/(2π f)) (1 with f = 0). Unlike PX4's, the D term acts on the error, so a change of
+the *target* kicks it: ArduPilot's rate loop leads the target by D/P (0.0036/0.135: 27 ms). The
+filters start from the first sample (``_reset_filter``). It runs every physics step (ArduCopter: 400 Hz).
 """
 
 from __future__ import annotations
@@ -150,6 +168,131 @@ class RateControl:
         return (-1.0 if t0 < -1.0 else (1.0 if t0 > 1.0 else t0),
                 -1.0 if t1 < -1.0 else (1.0 if t1 > 1.0 else t1),
                 -1.0 if t2 < -1.0 else (1.0 if t2 > 1.0 else t2))
+
+
+class _LowPass2p:
+    """ArduPilot's ``LowPassFilter2p`` (``DigitalBiquadFilter``): a 2-pole Butterworth at *cutoff_hz*
+    sampled at *sample_hz*, started at the first input (its DC state)."""
+
+    __slots__ = ("_a1", "_a2", "_b0", "_d1", "_d2", "_started")
+
+    def __init__(self, sample_hz: float, cutoff_hz: float) -> None:
+        ohm = math.tan(math.pi * cutoff_hz / sample_hz)
+        c = 1.0 + 2.0 * math.cos(math.pi / 4.0) * ohm + ohm * ohm
+        self._b0 = ohm * ohm / c  # b1 = 2 b0, b2 = b0
+        self._a1 = 2.0 * (ohm * ohm - 1.0) / c
+        self._a2 = (1.0 - 2.0 * math.cos(math.pi / 4.0) * ohm + ohm * ohm) / c
+        self._d1 = self._d2 = 0.0
+        self._started = False
+
+    def reset(self) -> None:
+        self._started = False
+
+    def apply(self, x: float) -> float:
+        if not self._started:
+            self._started = True
+            self._d1 = self._d2 = x / (4.0 * self._b0)  # b0 + b1 + b2 = 4 b0: the output starts at x
+        d0 = x - self._d1 * self._a1 - self._d2 * self._a2
+        out = self._b0 * (d0 + 2.0 * self._d1 + self._d2)
+        self._d2, self._d1 = self._d1, d0
+        return out
+
+
+def _alpha(cutoff_hz: float, dt_s: float) -> float:
+    """AC_PID's first-order filter factor dt / (dt + 1/(2π f)); 1 (no filter) for f = 0."""
+    return dt_s / (dt_s + 1.0 / (2.0 * math.pi * cutoff_hz)) if cutoff_hz > 0.0 else 1.0
+
+
+class ArduPilotRateControl:
+    """ArduCopter's rate loop (AC_PID per axis on a filtered gyro) → normalized torque (−1..1 per axis).
+
+    The same interface as :class:`RateControl`; the equations are in the module docstring.
+    """
+
+    __slots__ = ("_alphas", "_d", "_dt", "_e", "_gains", "_gyro", "_int", "_lpf", "_sat", "_started", "_t",
+                 "d", "ff", "i", "int_lim", "p")
+
+    def __init__(self, gains: RateControlGains) -> None:
+        self._gains = gains
+        self.p, self.i, self.d = gains.p, gains.i, gains.d
+        self.ff, self.int_lim = gains.ff, gains.int_lim
+        self._dt = 0.0
+        self._alphas: tuple[tuple[float, float, float], ...] = ()
+        self._lpf: list[_LowPass2p] = []
+        self._int = [0.0, 0.0, 0.0]
+        self._sat: Saturation = _NO_SATURATION
+        self.reset_integral()
+
+    @property
+    def integral(self) -> Vec3:
+        return (self._int[0], self._int[1], self._int[2])
+
+    @property
+    def gyro(self) -> Vec3 | None:
+        """The filtered gyro of the last step, FRD rad/s (None before the first step)."""
+        return self._gyro
+
+    def reset_integral(self) -> None:
+        """Clear the integrators and restart every filter from its next input (AC_PID ``reset_filter``)."""
+        self._int = [0.0, 0.0, 0.0]
+        self._t = [0.0, 0.0, 0.0]
+        self._e = [0.0, 0.0, 0.0]
+        self._d = [0.0, 0.0, 0.0]
+        self._started = False
+        self._gyro: Vec3 | None = None
+        for f in self._lpf:
+            f.reset()
+
+    def set_saturation(self, saturation: Saturation) -> None:
+        """Mixer feedback: an axis that saturated (either sign) may only shrink its integrator."""
+        self._sat = saturation
+
+    def _setup(self, dt_s: float) -> None:
+        g = self._gains
+        self._dt = dt_s
+        self._alphas = tuple((_alpha(g.target_cutoff_hz[k], dt_s), _alpha(g.error_cutoff_hz[k], dt_s),
+                              _alpha(g.derivative_cutoff_hz[k], dt_s)) for k in range(3))
+        self._lpf = [_LowPass2p(1.0 / dt_s, g.gyro_cutoff_hz) for _ in range(3)] if g.gyro_cutoff_hz > 0.0 else []
+
+    def update(self, rate_frd_rad_s: Vec3, rate_sp_frd_rad_s: Vec3, angular_accel_frd_rad_s2: Vec3,
+               dt_s: float, landed: bool) -> Vec3:
+        """One loop step; returns the normalized torque (roll, pitch, yaw), each in [−1, 1]."""
+        if dt_s != self._dt:
+            self._setup(dt_s)
+        lpf = self._lpf
+        gyro = (lpf[0].apply(rate_frd_rad_s[0]), lpf[1].apply(rate_frd_rad_s[1]),
+                lpf[2].apply(rate_frd_rad_s[2])) if lpf else rate_frd_rad_s
+        self._gyro = gyro
+        tgt, err, der, integ = self._t, self._e, self._d, self._int
+        out = [0.0, 0.0, 0.0]
+        for k in range(3):
+            a_t, a_e, a_d = self._alphas[k]
+            if not self._started:
+                tgt[k] = rate_sp_frd_rad_s[k]
+                err[k] = tgt[k] - gyro[k]
+                der[k] = 0.0
+            else:
+                tgt[k] += a_t * (rate_sp_frd_rad_s[k] - tgt[k])
+                last = err[k]
+                err[k] += a_e * (tgt[k] - gyro[k] - err[k])
+                der[k] += a_d * ((err[k] - last) / dt_s - der[k])
+            e = err[k]
+            if not landed:
+                v = integ[k]
+                # AC_PID::update_i: with the axis limited, the integrator may only move toward zero.
+                if self._sat[k] == 0 or (v > 0.0 > e) or (v < 0.0 < e):
+                    lim = self.int_lim[k]
+                    v += self.i[k] * e * dt_s
+                    integ[k] = -lim if v < -lim else (lim if v > lim else v)
+            t = self.p[k] * e + integ[k] + self.d[k] * der[k] + self.ff[k] * tgt[k]
+            out[k] = -1.0 if t < -1.0 else (1.0 if t > 1.0 else t)
+        self._started = True
+        return (out[0], out[1], out[2])
+
+
+def make_rate_control(gains: RateControlGains) -> RateControl | ArduPilotRateControl:
+    """The rate loop *gains* describe (``style``)."""
+    return ArduPilotRateControl(gains) if gains.style == "ardupilot" else RateControl(gains)
 
 
 def _desaturation_gain(vec: Motors, u: list[float], u_max: float) -> float:

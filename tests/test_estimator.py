@@ -28,6 +28,10 @@ class FakePhysics:
         self.omega_frd_rad_s = (0.01, 0.02, 0.03)
         self.specific_force_frd_m_s2 = (0.0, 0.0, -9.81)
 
+    @property
+    def gyro_frd_rad_s(self):  # no gyro filter: the true rates (Multirotor.gyro_frd_rad_s)
+        return self.omega_frd_rad_s
+
 
 def config(**kw) -> EstimatorConfig:
     base = EstimatorConfig(model="ekf", seed=7, position_rate_hz=125.0, attitude_rate_hz=250.0, delay_s=0.0,

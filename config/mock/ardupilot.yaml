@@ -93,4 +93,5 @@ estimator:                       # EKF3 in SITL, fitted to ../shared/sitl/ardupi
     sigma: [0.0004, 0.0004, 0.0060]
     tau_s: [2.0, 2.0, 3.0]
     smooth_s: [0.02, 0.02, 0.02]
-  gyro_noise_rad_s: 0.002        # assumption: SITL's gyro noise is small; not measurable from the 10 Hz RATE log
+  gyro_noise_rad_s: 0.0002       # SITL's gyro: radians(0.04) U(-1, 1) per sample (SIM_GYR1_RND 0), then INS_GYRO_FILTER;
+                                 #   the probe's 400 Hz RATE log: sample-to-sample 0.0002-0.0003 rad/s (roll, pitch)
