@@ -116,6 +116,7 @@ def _check_decoded(codec: MavCodec, data: bytes, datagram: bool) -> list[Any]:
     assert codec.stats.frames_ok - ok0 == len(out), "frames_ok must count exactly the frames returned"
     assert codec.stats.frames_bad >= bad0
     assert sum(codec.stats.bad_reasons.values()) == codec.stats.frames_bad, "every drop has a reason"
+    assert sum(codec.stats.unknown_ids.values()) == codec.stats.frames_unknown, "every unknown frame has its id"
     for m in out:
         assert not isinstance(m, mavlink.MAVLink_bad_data | mavlink.MAVLink_unknown), m
         assert type(m) is mavlink.mavlink_map[m.get_msgId()]

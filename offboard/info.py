@@ -99,7 +99,9 @@ def format_info(d: dict[str, Any]) -> str:
         start = datetime.datetime.fromtimestamp(d["start_unix_s"], datetime.UTC).isoformat(timespec="seconds") \
             if d.get("start_unix_s") else "?"
         lines.append(f"  {d['frames']} frames from {start}, {d['frames_bad']} bad "
-                     f"({', '.join(f'{k} {v}' for k, v in d['bad_reasons'].items()) or 'none'})")
+                     f"({', '.join(f'{k} {v}' for k, v in d['bad_reasons'].items()) or 'none'}), "
+                     f"{d.get('frames_unknown_id', 0)} of unknown message ids "
+                     f"({', '.join(f'{k} {v}' for k, v in d.get('unknown_ids', {}).items()) or 'none'})")
         lines.append("  systems:")
         for sysid, s in d["systems"].items():
             lines.append(f"    {sysid:>3s}: {s['messages']:7d} messages, components {s['components']}, "

@@ -144,7 +144,10 @@ def test_bad_crc_truncated_and_unknown_frames_are_dropped_and_counted(data: byte
     for frame_ in (bytes(bad), cut, unknown):
         codec = MavCodec(255, 190)
         assert codec.decode(frame_, datagram=True) == []
-        assert codec.stats.frames_bad == 1 and codec.stats.frames_ok == 0, (frame_.hex(), codec.stats)
+        cs = codec.stats
+        # An unknown id is counted as such (its CRC cannot be checked), everything else as bad.
+        assert (cs.frames_unknown, cs.frames_bad) == ((1, 0) if frame_ is unknown else (0, 1)), (frame_.hex(), cs)
+        assert cs.frames_ok == 0
     # Whole frames back to back are all decoded, also behind the garbage (which is counted).
     if not (data[0] == 0xFD and data[2] & 1):
         codec = MavCodec(255, 190)

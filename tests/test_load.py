@@ -20,7 +20,7 @@ import pytest
 
 from offboard.daemon.daemon import OffboardDaemon
 from offboard.demo import run_demo
-from offboard.mavlink.codec import MAX_BAD_REASONS, MavCodec
+from offboard.mavlink.codec import MAX_BAD_REASONS, OTHER_IDS, MavCodec
 from offboard.mavlink.connection import MavConnection
 from offboard.mavlink.transport import Transport, UdpTransport
 from offboard.mavlink.url import parse_url
@@ -57,7 +57,8 @@ def test_codec_counters_stay_bounded_under_random_message_ids() -> None:
     rx.accept_sources = frozenset({(1, 1)})
     for _, _, data in junk_datagrams(3000, seed=3):
         rx.decode(data, True)
-    assert len(rx.stats.bad_reasons) <= MAX_BAD_REASONS and rx.stats.bad_reasons["other"] > 0
+    assert len(rx.stats.unknown_ids) <= MAX_BAD_REASONS and rx.stats.unknown_ids[OTHER_IDS] > 0
+    assert len(rx.stats.bad_reasons) <= MAX_BAD_REASONS
     assert set(rx.stats.filtered_by_system) <= set(range(256))
     # The fast rejection gives pymavlink's reasons: the same counts as without the fast path.
     slow = MavCodec(1, 191)
@@ -69,8 +70,7 @@ def test_codec_counters_stay_bounded_under_random_message_ids() -> None:
     for _, _, data in junk_datagrams(300, seed=4):
         fast.decode(data, True)
     assert fast.stats.bad_reasons["bad CRC"] == slow.stats.bad_reasons["bad CRC"] > 0
-    unknown = {k: v for k, v in fast.stats.bad_reasons.items() if k.startswith("UNKNOWN_")}
-    assert unknown == {k: v for k, v in slow.stats.bad_reasons.items() if k.startswith("UNKNOWN_")} != {}
+    assert fast.stats.unknown_ids == slow.stats.unknown_ids != {}
 
 
 # --- bounded queues -----------------------------------------------------------------------------------

@@ -143,12 +143,15 @@ async def measure(rate_hz: float = 250.0, flood_fps: float = 0.0, hold_s: float 
         "transport_dropped_count": float(ls.get("dropped_in", conn.transport.stats.dropped_in)),
         "codec_frames_ok_count": float(conn.codec.stats.frames_ok),
         "codec_frames_bad_count": float(conn.codec.stats.frames_bad),
+        "codec_frames_unknown_id_count": float(conn.codec.stats.frames_unknown),
         "other_system_frames_count": float(ls.get("other_system", daemon.link.stats.other_system)),
         "kernel_socket_drops_count": _num(ls.get("kernel_drops")),
         "receive_queue_peak_count": _num(ls.get("queue_peak")),
         "gc_collections_count": float(len(pauses)), "gc_pause_max_ms": 1e3 * max(pauses) if pauses else None,
         "sitl_mock_peak_rss_mib": mock_rss, "flood_fps_target": flood_fps,
-        "link_stats": {**{k: v for k, v in ls.items() if k not in ("filtered_by_system", "codec_bad")},
+        "link_stats": {**{k: v for k, v in ls.items()
+                          if k not in ("filtered_by_system", "codec_bad", "unknown_message_id")},
+                       "unknown_message_ids": len(ls.get("unknown_message_id") or {}),
                        "filtered_systems": len(ls.get("filtered_by_system") or {}),
                        "codec_bad_top10": dict(collections.Counter(ls.get("codec_bad") or {}).most_common(10))},
     }
@@ -208,7 +211,8 @@ def format_rows(rows: list[dict[str, Any]]) -> str:
         lines.append(f"       daemon: datagrams in {r['datagrams_in_count']:.0f}, queue drops "
                      f"{r['transport_dropped_count']:.0f}, kernel drops {f(r['kernel_socket_drops_count'], '.0f')}, "
                      f"queue peak {f(r['receive_queue_peak_count'], '.0f')}, bad frames "
-                     f"{r['codec_frames_bad_count']:.0f}, other-system frames {r['other_system_frames_count']:.0f}")
+                     f"{r['codec_frames_bad_count']:.0f}, unknown ids {r['codec_frames_unknown_id_count']:.0f}, "
+                     f"other-system frames {r['other_system_frames_count']:.0f}")
         lines.append(f"       GC: {r['gc_collections_count']:.0f} collections, longest "
                      f"{f(r['gc_pause_max_ms'], '.2f')} ms; "
                      f"preempted {r['involuntary_context_switches_count']:.0f} times; machine load average "

@@ -173,6 +173,7 @@ class OffboardDaemon:
         self._takeoff_t0: float | None = None
         self._ignored_systems: set[int] = set()
         self._bad_logged = False
+        self._unknown_logged = False
         self._reboots_logged = 0
 
     # -- small helpers ------------------------------------------------------------------------
@@ -526,6 +527,11 @@ class OffboardDaemon:
             self._bad_logged = True
             first = next(iter(st.bad_reasons), "?")
             self.event(f"dropping bad frames (first: {first}); counted per reason", "link")
+        if st.frames_unknown and not self._unknown_logged:
+            self._unknown_logged = True
+            first_id = next(iter(st.unknown_ids), "?")
+            self.event(f"ignoring MAVLink messages of ids the dialect does not know (first: {first_id}); "
+                       "counted per id", "link")
 
     def link_counters(self) -> dict[str, Any]:
         """What the inbound path dropped and why, and how long its queues got (see the module doc)."""
@@ -536,6 +542,7 @@ class OffboardDaemon:
         return {"other_system": self.link.stats.other_system + conn.codec.stats.filtered,
                 "filtered_by_system": dict(conn.codec.stats.filtered_by_system),
                 "codec_bad": dict(conn.codec.stats.bad_reasons),
+                "unknown_message_id": dict(conn.codec.stats.unknown_ids),
                 "dropped_in": tr.stats.dropped_in, "queue_peak": tr.stats.queue_peak, "queue_max": tr.queue_max,
                 "kernel_drops": kernel() if kernel is not None else None,
                 "subscription_dropped": conn.subscription_dropped,

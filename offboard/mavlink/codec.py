@@ -1,8 +1,12 @@
-"""pymavlink's generated ``ardupilotmega`` dialect (a superset of ``common``) as a sans-IO codec.
+"""The project's MAVLink dialect (:mod:`offboard.mavlink.dialect`: pymavlink's ``all``, which holds
+``common``, ``development`` and ``ardupilotmega``, plus the work-in-progress messages PX4 sends) as a
+sans-IO codec.
 
 MAVLink 2 is used for everything sent (the v2 dialect module always packs v2 frames); MAVLink 1
-and 2 frames are both decoded. Frames that fail (bad CRC, bad length, unknown id) are counted per
-reason and dropped — never raised to the caller.
+and 2 frames are both decoded. Frames that fail are dropped — never raised to the caller — and
+counted: a message id the dialect does not know in ``stats.frames_unknown`` / ``stats.unknown_ids``
+(per id: valid traffic we cannot read), everything else (bad CRC, bad length or prefix, truncated,
+bad signature) in ``stats.frames_bad`` / ``stats.bad_reasons``.
 
 **Speed.** pymavlink computes the frame CRC in a pure-Python byte loop unless the optional
 ``fastcrc`` package is installed, and its ``pack()`` builds a header object and several buffers per
@@ -14,7 +18,7 @@ untouched: nothing here reads a sent message's buffer); :meth:`MavCodec.packer` 
 further for hot telemetry and packs straight from field values, with no message object at all.
 :meth:`MavCodec.decode` cuts a buffer of whole, unsigned, known, CRC-valid frames itself and builds
 the same message objects pymavlink's ``decode()`` does, skipping its byte-by-byte parser state
-machine; a frame with an unknown id or a bad CRC is counted with the reason pymavlink gives it, and
+machine; a frame with an unknown id is counted as such, one with a bad CRC with pymavlink's reason, and
 anything else (garbage, partial or signed frames) goes to pymavlink as before (a datagram of whole
 frames frame by frame), so errors are counted with the same reasons. Signed links keep pymavlink's path.
 
@@ -25,8 +29,8 @@ reading its header — before the CRC check, the unpacking and the message objec
 a few byte reads per frame. That cheap path needs a datagram of whole frames (UDP); frames that
 pymavlink's parser returns (byte streams, garbage around frames, signed links) are filtered after
 decoding, with the same counts. Counters stay bounded whatever arrives: at most 256 systems, and
-at most :data:`MAX_BAD_REASONS` distinct reasons (pymavlink names an unknown message ``UNKNOWN_<id>``;
-past that many reasons the rest are counted as ``"other"``).
+at most :data:`MAX_BAD_REASONS` distinct reasons (past that many the rest are counted as ``"other"``)
+and as many distinct unknown ids (the rest under id ``-1``).
 """
 
 from __future__ import annotations
@@ -39,7 +43,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from pymavlink.dialects.v20 import ardupilotmega as mavlink
+from offboard.mavlink.dialect import mavlink
 
 MAVLinkMessage = mavlink.MAVLink_message
 
@@ -143,8 +147,11 @@ def _layout(cls: type) -> _Layout:
     return lay
 
 
-#: Distinct keys kept in ``CodecStats.bad_reasons`` (a flood of random message ids cannot grow it).
+#: Distinct keys kept in ``CodecStats.bad_reasons`` and in ``CodecStats.unknown_ids`` (a flood of
+#: random message ids cannot grow them).
 MAX_BAD_REASONS = 64
+#: The ``unknown_ids`` key that counts the ids past the first ``MAX_BAD_REASONS - 1``.
+OTHER_IDS = -1
 
 
 @dataclass
@@ -152,6 +159,9 @@ class CodecStats:
     frames_ok: int = 0
     frames_bad: int = 0
     bad_reasons: collections.Counter[str] = field(default_factory=collections.Counter)
+    #: Well-framed frames of a message id the dialect does not know (not counted in ``frames_bad``).
+    frames_unknown: int = 0
+    unknown_ids: collections.Counter[int] = field(default_factory=collections.Counter)
     #: Frames dropped by the source filter (``MavCodec.accept_sources``), total and by source system.
     filtered: int = 0
     filtered_by_system: collections.Counter[int] = field(default_factory=collections.Counter)
@@ -280,11 +290,14 @@ class MavCodec:
                 mav.total_bytes_received += len(f)
                 continue
             reason = _fast_reject(f)
-            if reason is not None:
-                self._bad(reason)
+            if reason is None:
+                out.extend(self._decode_slow(f, datagram))
+            elif isinstance(reason, int):
+                self._unknown(reason)
                 mav.total_receive_errors += 1
             else:
-                out.extend(self._decode_slow(f, datagram))
+                self._bad(reason)
+                mav.total_receive_errors += 1
         self.stats.frames_ok += fast
         mav.total_packets_received += fast
         return out
@@ -338,8 +351,10 @@ class MavCodec:
             self._reset()
         out = []
         for m in msgs:
-            if isinstance(m, mavlink.MAVLink_bad_data | mavlink.MAVLink_unknown):
-                self._bad(m.get_type() if isinstance(m, mavlink.MAVLink_unknown) else _reason(m))
+            if isinstance(m, mavlink.MAVLink_unknown):
+                self._unknown(_unknown_id(m))
+            elif isinstance(m, mavlink.MAVLink_bad_data):
+                self._bad(_reason(m))
             else:
                 out.append(m)
         self.stats.frames_ok += len(out)
@@ -355,6 +370,13 @@ class MavCodec:
             reason = "other"  # the last key: at most MAX_BAD_REASONS in all
         st.bad_reasons[reason] += 1
 
+    def _unknown(self, msg_id: int) -> None:
+        st = self.stats
+        st.frames_unknown += 1
+        if msg_id not in st.unknown_ids and len(st.unknown_ids) >= MAX_BAD_REASONS - 1:
+            msg_id = OTHER_IDS
+        st.unknown_ids[msg_id] += 1
+
     def _reset(self) -> None:
         m = self.mav
         m.buf = bytearray()
@@ -363,9 +385,9 @@ class MavCodec:
         m.have_prefix_error = False
 
 
-def _fast_reject(frame: bytes) -> str | None:
+def _fast_reject(frame: bytes) -> int | str | None:
     """Why pymavlink would reject *frame* — a whole frame, unsigned, without incompatibility flags —
-    if that is an unknown message id (``UNKNOWN_<id>``, pymavlink's name) or a bad CRC; None when
+    if that is an unknown message id (the id, an int) or a bad CRC (``"bad CRC"``); None when
     pymavlink has to look at it."""
     if frame[0] == 0xFD:
         if frame[2]:
@@ -375,10 +397,19 @@ def _fast_reject(frame: bytes) -> str | None:
         msg_id = frame[5]
     cls = mavlink.mavlink_map.get(msg_id)
     if cls is None:
-        return f"UNKNOWN_{msg_id}"
+        return msg_id
     if x25crc(frame[1:-2], cls.crc_extra) != frame[-2] | frame[-1] << 8:
         return "bad CRC"
     return None
+
+
+def _unknown_id(m: Any) -> int:
+    """The message id of pymavlink's ``MAVLink_unknown`` (it names it ``UNKNOWN_<id>``)."""
+    name = str(m.get_type())
+    try:
+        return int(name.rsplit("_", 1)[1])
+    except (IndexError, ValueError):
+        return OTHER_IDS
 
 
 def _reason(bad: Any) -> str:

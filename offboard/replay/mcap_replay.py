@@ -171,10 +171,12 @@ def replay_recording(path: str | Path, recorder: Recorder | None = None, *, conf
             except (ValueError, KeyError):
                 skipped["chunk with unreadable data"] += 1
                 continue
-            bad0 = codec.stats.frames_bad
+            bad0, unknown0 = codec.stats.frames_bad, codec.stats.frames_unknown
             msgs = codec.decode(raw, bool(d.get("datagram", False)))
             if codec.stats.frames_bad != bad0:
                 skipped["bad frame"] += codec.stats.frames_bad - bad0
+            if codec.stats.frames_unknown != unknown0:
+                skipped["unknown message id"] += codec.stats.frames_unknown - unknown0
             rx = d.get("t_rx_s", now[0])
             for msg in msgs:
                 src = msg.get_srcSystem()
@@ -248,7 +250,7 @@ def replay_recording(path: str | Path, recorder: Recorder | None = None, *, conf
     if n_ticks == 0:
         rec.problems.append("no /daemon/tick messages: the recording has no control ticks to replay")
     names = ("thrust_norm", "p_frd_rad_s", "q_frd_rad_s", "r_frd_rad_s")
-    frames_read = codec.stats.frames_ok + codec.stats.frames_bad
+    frames_read = codec.stats.frames_ok + codec.stats.frames_bad + codec.stats.frames_unknown
     return {
         "format": "mcap", "log": str(path), "frames_read": frames_read,
         "frames_skipped": sum(skipped.values()), "chunks_read": n_chunks,

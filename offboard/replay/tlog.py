@@ -203,6 +203,7 @@ def scan_tlog(path: str | Path) -> dict[str, Any]:
     duration = (stats.last_us - stats.first_us) * 1e-6 if stats.first_us is not None else 0.0
     return {"format": "tlog", "path": str(path), "size_bytes": len(data), "frames": stats.frames,
             "frames_bad": codec.stats.frames_bad, "bad_reasons": dict(codec.stats.bad_reasons),
+            "frames_unknown_id": codec.stats.frames_unknown, "unknown_ids": dict(codec.stats.unknown_ids),
             "duration_s": duration, "start_unix_s": stats.first_us * 1e-6 if stats.first_us else None,
             "message_types": dict(types.most_common()),
             "systems": {str(k): v.as_dict() for k, v in sorted(systems.items())},
@@ -247,11 +248,14 @@ def replay_tlog(path: str | Path, settings: DaemonSettings, recorder: Recorder |
         frames_read += 1
         now[0] = ts_us * 1e-6
         bad_before = dict(codec.stats.bad_reasons)
+        unknown_before = codec.stats.frames_unknown
         msgs = codec.decode(frame, datagram=True)
         if not msgs:
             for reason, count in codec.stats.bad_reasons.items():
                 if count != bad_before.get(reason, 0):
                     skipped[f"bad frame: {reason}"] += count - bad_before.get(reason, 0)
+            if codec.stats.frames_unknown != unknown_before:
+                skipped["unknown message id"] += codec.stats.frames_unknown - unknown_before
             continue
         for m in msgs:
             src = m.get_srcSystem()
