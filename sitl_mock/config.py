@@ -106,16 +106,26 @@ class DirectionFaults:
     corrupt_pct: float = field(metadata=bounds(ge=0, le=100))
     #: Simulated-time windows [start, end) in which nothing passes, s.
     blackout_s: list[tuple[float, float]] = field(default_factory=list)
+    #: Late duplicates: this many times per simulated second, a packet sent ``late_duplicate_age_s``
+    #: ago (the ages in turn) is sent again — within ``late_duplicate_windows_s`` [start, end) if any.
+    late_duplicate_hz: float = field(default=0.0, metadata=bounds(ge=0, le=1000))
+    late_duplicate_age_s: list[float] = field(default_factory=list)
+    late_duplicate_windows_s: list[tuple[float, float]] = field(default_factory=list)
 
     def __post_init__(self) -> None:
-        for start, end in self.blackout_s:
-            if not 0 <= start < end:
-                raise ValueError(f"blackout window [{start}, {end}) must have 0 <= start < end")
+        for name in ("blackout_s", "late_duplicate_windows_s"):
+            for start, end in getattr(self, name):
+                if not 0 <= start < end:
+                    raise ValueError(f"{name} window [{start}, {end}) must have 0 <= start < end")
+        if any(not 0 < a <= 60 for a in self.late_duplicate_age_s):
+            raise ValueError("late_duplicate_age_s: every age must be in (0, 60] s")
+        if self.late_duplicate_hz and not self.late_duplicate_age_s:
+            raise ValueError("late_duplicate_hz needs late_duplicate_age_s (how late the copies are)")
 
     @property
     def active(self) -> bool:
         return bool(self.loss_pct or self.latency_ms or self.jitter_ms or self.duplicate_pct
-                    or self.reorder_pct or self.corrupt_pct or self.blackout_s)
+                    or self.reorder_pct or self.corrupt_pct or self.blackout_s or self.late_duplicate_hz)
 
 
 @dataclass(frozen=True, slots=True)

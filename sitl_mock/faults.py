@@ -9,7 +9,12 @@ Per packet, in order: blackout (dropped while ``start <= t < end``) → loss →
 bit flipped: the receiver sees a bad CRC) → duplication (a second copy, with its own delay) →
 reordering (held back and released right after the next packet) → latency (released once the
 simulated clock reaches ``t + latency ± jitter``, never below ``t``). Packets with the same release
-time keep their order.
+time keep their order. **Late duplicates** (``late_duplicate_hz``) come on their own schedule:
+every ``1 / late_duplicate_hz`` s of simulated time (inside ``late_duplicate_windows_s``, if given)
+one of the packets offered ``age`` to ``age − 1 / late_duplicate_hz`` s earlier
+(``late_duplicate_age_s``, the ages in turn; which one, from the seeded generator) is delivered
+again at once, as a duplicating or buffering link re-delivers old datagrams from the sender's
+address.
 
 The injector is generic over the packet type (``bytes`` outbound, a transport ``Chunk`` inbound);
 ``deliver`` receives each packet when it is due and ``corrupt`` returns a damaged copy.
@@ -21,6 +26,8 @@ the autopilot reboots — while the process, its physics and its lockstep clock 
 
 from __future__ import annotations
 
+import bisect
+import collections
 import heapq
 import itertools
 import random
@@ -47,6 +54,7 @@ class FaultStats:
     duplicated: int = 0
     reordered: int = 0
     delayed: int = 0
+    late_duplicated: int = 0
 
 
 def flip_bit(data: bytes, rng: random.Random) -> bytes:
@@ -74,6 +82,13 @@ class FaultInjector(Generic[P]):
         self._seq = itertools.count()
         self._held: P | None = None
         self._held_release_us = 0
+        self._late_period_us = round(1e6 / cfg.late_duplicate_hz) if cfg.late_duplicate_hz else 0
+        self._late_ages_us = [round(a * 1e6) for a in cfg.late_duplicate_age_s]
+        self._late_windows_us = [(round(a * 1e6), round(b * 1e6)) for a, b in cfg.late_duplicate_windows_s]
+        self._late_next_us: int | None = None
+        self._late_count = 0
+        #: (time offered, packet) of the last max(late_duplicate_age_s) + one period, oldest first.
+        self._history: collections.deque[tuple[int, P]] = collections.deque()
         self.stats = FaultStats()
         if not self.active:
             # Every telemetry frame passes here: without faults, skip straight to delivery.
@@ -95,6 +110,8 @@ class FaultInjector(Generic[P]):
             self._pass(packet, now_us)
             return
         cfg = self.cfg
+        if self._late_period_us:
+            self._late_duplicates(packet, now_us)
         if self._blackouts_us and self.in_blackout(now_us):
             self.stats.blacked_out += 1
             return
@@ -119,6 +136,29 @@ class FaultInjector(Generic[P]):
                 held, self._held = self._held, None
                 self._enqueue(max(release, self._held_release_us), held)
         self.release(now_us)
+
+    def _late_duplicates(self, packet: P, now_us: int) -> None:
+        """Remember *packet*; deliver the late copies due by *now_us* (module docstring)."""
+        hist, period = self._history, self._late_period_us
+        hist.append((now_us, packet))
+        keep_from = now_us - max(self._late_ages_us) - period
+        while hist and hist[0][0] < keep_from:
+            hist.popleft()
+        if self._late_next_us is None:
+            self._late_next_us = now_us + period
+        while now_us >= self._late_next_us:
+            due = self._late_next_us
+            self._late_next_us += period
+            if self._late_windows_us and not any(a <= due < b for a, b in self._late_windows_us):
+                continue
+            age = self._late_ages_us[self._late_count % len(self._late_ages_us)]
+            self._late_count += 1
+            lo = bisect.bisect_left(hist, due - age, key=lambda item: item[0])
+            hi = bisect.bisect_left(hist, due - age + period, key=lambda item: item[0])
+            if due - age < hist[0][0] or lo >= hi:
+                continue  # not that much history yet
+            self.stats.late_duplicated += 1
+            self.deliver(hist[self.rng.randrange(lo, hi)][1])  # any of that period's packets
 
     def _delay_us(self) -> int:
         cfg = self.cfg

@@ -422,9 +422,11 @@ class MockVehicle:
         fin, fout = FaultStats(), FaultStats()
         for link in self.links:
             st = link.conn.codec.stats
-            bad += st.frames_bad
+            bad += st.frames_bad + st.frames_unknown
             for k, v in st.bad_reasons.items():
                 reasons[k] = reasons.get(k, 0) + v
+            if st.frames_unknown:
+                reasons["unknown message id"] = reasons.get("unknown message id", 0) + st.frames_unknown
             dropped += link.conn.transport.stats.dropped_in
             for acc, inj in ((fin, link.inbound), (fin, link.inbound_delay), (fout, link.outbound)):
                 for f in dataclasses.fields(FaultStats):

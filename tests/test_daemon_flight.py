@@ -113,12 +113,16 @@ async def test_vehicle_restart_mid_flight_is_noticed_and_failed_safe() -> None:
         async with MockVehicle(cfg) as again:
             while daemon.phase != "done":  # noqa: ASYNC110 - the daemon exposes no event for this
                 await asyncio.sleep(0.01)
-            assert again.sim_time_s < 12.0
+            # The new vehicle's first grant (the daemon's next tick, ~12 s) lets it run up to there
+            # at once; the daemon is done within a few of its frames.
+            assert again.sim_time_s < 12.5
 
     run = await run_demo("px4", during=restart)
     res = run.result
     assert not res.ok
-    assert "rebooted" in res.reason or "stopped answering" in res.reason or "stale" in res.reason
+    # Its clock from 0, disarmed in AUTO.LOITER: the daemon stops the law on whichever it sees first —
+    # the disarm (two HEARTBEATs of the new vehicle), stale telemetry, or the confirmed reboot.
+    assert any(w in res.reason for w in ("rebooted", "stopped answering", "stale", "disarmed")), res.reason
 
 
 def test_garbage_connect_url_is_a_clear_error(capsys: pytest.CaptureFixture[str]) -> None:

@@ -135,9 +135,12 @@ async def test_link_down_both_ways_for_2_s_hands_over_to_hold(tmp_path: Path) ->
 # --- the boot clock jumps back to 0 (no restart) ------------------------------------------------------
 
 async def test_boot_clock_jump_to_zero_is_taken_as_a_reboot_and_handed_over(tmp_path: Path) -> None:
-    """At 15 s the vehicle's time_boot_ms restarts from 0 (process, physics, mode unchanged): the
-    daemon must not mix samples across the jump (StateAssembler forgets the state), stops the law
-    as "vehicle rebooted" and asks for Hold, which the (still flying) vehicle confirms."""
+    """At 15 s the vehicle's time_boot_ms restarts from 0 (process, physics, mode unchanged). The
+    samples on the new clock are not used until it has persisted (0.25 s of it, 25 ticks) and a
+    HEARTBEAT came on it (1 Hz) — so the law first stops on stale telemetry 0.3 s after the last
+    sample of the old clock, saying the clock went back, and asks for Hold, which the (still flying)
+    vehicle confirms; the reboot is declared within max(0.25 s, the next HEARTBEAT) + a tick of the
+    jump (≤ 1.02 s here) and the state from before it forgotten, never mixed across it."""
     path = tmp_path / "flight.mcap"
     reset = BootClockReset(at_s=15.0)
 
@@ -147,17 +150,24 @@ async def test_boot_clock_jump_to_zero_is_taken_as_a_reboot_and_handed_over(tmp_
     run = await run_demo("px4", during=during, record=path)
     res, mock = run.result, run.mock
     assert reset.rewritten > 100
-    assert res.reason == "vehicle rebooted (timestamps went back)" and not res.ok
+    assert res.reason.startswith("telemetry stale") and not res.ok
+    assert "the vehicle's clock went back to 0.000 s (from 14.990 s)" in res.reason
+    stops = _events(res, "law stopped")
+    assert len(stops) == 1 and 15.0 + 0.3 - 0.02 <= stops[0][0] <= 15.0 + 0.3 + 0.05
     jumps = _events(res, "vehicle clock went back")
     assert len(jumps) == 1 and jumps[0][1].startswith("vehicle clock went back from 14.990 s to 0.000 s")
-    stops = _events(res, "law stopped")
-    assert len(stops) == 1 and 15.0 <= stops[0][0] <= 15.0 + 0.05
+    assert "HEARTBEAT on the new clock" in jumps[0][1]
+    assert 15.25 <= jumps[0][0] <= 15.0 + 1.02
     assert _events(res, "hand-over to AUTO.LOITER confirmed")
     assert mock.mode == "AUTO.LOITER" and mock.armed and mock.truth.pos_ned_m[2] < -1.0
-    # No law step used a state from after the jump: every recorded state time is before 15 s.
+    # The law flew on the state from before the jump until it was stale, and no step used a sample
+    # from after it: every flying tick's state time is before 15 s.
     t = res.record.rows["t_s"]
     flying = [ti for ti, f in zip(t, res.record.rows["flying"], strict=True) if f]
-    assert flying and max(flying) < 15.0 + 1e-9
+    assert flying and max(flying) <= 15.0 + 0.3 + 1e-9
+    ticks = [m.data for m in McapRecording(path).messages(["/daemon/tick"]) if m.data["phase"] == "flying"]
+    assert ticks and max(d["state_time_s"] for d in ticks) < 15.0
+    assert [e[0] for e in res.events] == sorted(e[0] for e in res.events)  # the log's times never go back
     check_recording(path, res)
 
 

@@ -382,10 +382,14 @@ def test_yaml_regressions(tmp_path: Path, text: bytes) -> None:
 
 
 # ----------------------------------------------------------------------------------------------- (f) flight
-async def test_a_flight_under_a_stream_of_malformed_frames_completes() -> None:
+@pytest.mark.parametrize("pinned", [False, True], ids=["any-address", "vehicle-address-pinned"])
+async def test_a_flight_under_a_stream_of_malformed_frames_completes(pinned: bool) -> None:
     """A lockstep demo flight while a peer sprays both ends with garbage, bad CRCs, truncated and
     unknown frames, NaN telemetry (as the vehicle, sysid 1), valid frames from other systems, NaN
-    setpoints and stale grants: the flight completes and every setpoint sent is safe."""
+    setpoints and stale grants: the flight completes and every setpoint sent is safe. With the
+    vehicle's address pinned (the default) nothing the peer sends the daemon is decoded — every
+    datagram is counted, those claiming sysid 1 apart; without (``pin_vehicle_address: false``, or a
+    spoofer at the vehicle's address) the daemon decodes it all and drops what is bad."""
     import random
 
     from offboard.demo import run_demo
@@ -450,13 +454,19 @@ async def test_a_flight_under_a_stream_of_malformed_frames_completes() -> None:
         finally:
             sock.close()
 
-    run = await run_demo("px4", sets=["mission=hover-3m"], during=spray)
+    run = await run_demo("px4", sets=["mission=hover-3m", f"offboard.daemon.pin_vehicle_address={str(pinned).lower()}"],
+                         during=spray)
     m = run.metrics
     assert m["ok"], (m["reason"], m["events"][-10:])
     assert m["disarmed"] and m["landed"]
     assert injected[0] > 50
     stats = run.result.link_stats
-    assert sum(stats["codec_bad"].values()) > 10 and sum(stats["telemetry_non_finite"].values()) > 0
+    if pinned:
+        assert stats["other_address_chunks"] > injected[0] // 2 and stats["other_address_vehicle_frames"] > 10
+        assert stats["telemetry_non_finite"] == {} and stats["filtered_by_system"].get(7, 0) > 0
+    else:
+        assert sum(stats["codec_bad"].values()) > 10 and sum(stats["telemetry_non_finite"].values()) > 0
+        assert stats["other_address_chunks"] == 0
     assert stats["other_system"] > 0
     assert run.mock.counters.bad_frames > 10
     assert run.mock.counters.ignored_setpoints  # the NaN setpoints, ignored

@@ -158,13 +158,17 @@ async def test_inbound_path_memory_does_not_grow_under_a_flood() -> None:
 # --- a flight under a 10,000 frames/s flood -------------------------------------------------------------
 
 @pytest.mark.slow
-async def test_demo_flight_under_a_10k_frames_per_second_flood(tmp_path: Path) -> None:
+@pytest.mark.parametrize("pinned", [False, True], ids=["codec-filter", "vehicle-address-pinned"])
+async def test_demo_flight_under_a_10k_frames_per_second_flood(tmp_path: Path, pinned: bool) -> None:
     """From the moment the daemon is connected until the flight ends, 100 junk frames per 10 ms
     of simulated time (10,000 frames/s: other systems' valid frames including far-future
     SYSTEM_TIME markers, other components of system 1, bad CRCs, unknown ids, garbage) arrive on the
     daemon's port. The flight meets the clean demo's bounds, every junk frame from another source
     is counted as filtered, queues stay within bounds, the recording holds every chunk the daemon
-    read and still replays bit for bit."""
+    read and still replays bit for bit. The flood comes from another socket: with the vehicle's
+    address pinned (the default) no datagram of it is decoded, only counted; without
+    (``pin_vehicle_address: false``: a flood through the vehicle's own router) the codec's header
+    filter drops it frame by frame."""
     path = tmp_path / "flight.mcap"
     seen: dict[str, Any] = {}
 
@@ -180,7 +184,8 @@ async def test_demo_flight_under_a_10k_frames_per_second_flood(tmp_path: Path) -
         finally:
             flood.close()
 
-    run = await run_demo("px4", during=during, record=path)
+    run = await run_demo("px4", during=during, record=path,
+                         sets=[f"offboard.daemon.pin_vehicle_address={str(pinned).lower()}"])
     _assert_good_flight(run.metrics)
     res, flood, conn = run.result, seen["flood"], seen["conn"]
     ls = res.link_stats
@@ -193,7 +198,11 @@ async def test_demo_flight_under_a_10k_frames_per_second_flood(tmp_path: Path) -
     foreign = flood.sent["other_system"] + flood.sent["other_component"]
     assert foreign - unread <= ls["other_system"] <= foreign
     assert set(ls["filtered_by_system"]) == {1, 2, 3, 42, 200, 254}
-    assert ls["codec_bad"]["bad CRC"] >= flood.sent["bad_crc"] - unread
+    if pinned:  # not one decoded: the bad CRCs too are only counted as datagrams from elsewhere
+        assert ls["other_address_chunks"] >= flood.datagrams - (ls["kernel_drops"] or 0) - 2 * 100
+        assert ls["codec_bad"] == {} and ls["other_address_vehicle_frames"] > 0
+    else:
+        assert ls["codec_bad"]["bad CRC"] >= flood.sent["bad_crc"] - unread
     assert ls["queue_peak"] <= ls["queue_max"] and ls["subscription_dropped"] == 0
     assert ls["telemetry_non_finite"] == {} and ls["telemetry_out_of_order"] == 0
     assert sum(1 for _, e in res.events if e.startswith("ignoring MAVLink from")) == 6

@@ -14,11 +14,15 @@ daemon:
   handover: hold                 # hold | land: what the daemon asks for when it stops the law
   mode_confirm_timeout_s: 5.0    # a requested mode must show in the HEARTBEAT within this time
   landing_timeout_s: 120.0
-  lockstep_wait_wall_s: 2.0
+  lockstep_wait_wall_s: 2.0      # lockstep: longest wall-clock wait for the vehicle's next frame
   predict_latency: true          # step the law with the state predicted to the tick time (see README)
-  phase_lock: true               # wall clock: tick 1.5 ms after the telemetry arrives (when it comes at the loop rate)
+  step_on_telemetry: true        # wall clock: step the law as soon as attitude + position are new (docs/links.md);
+                                 #   the timer is the watchdog. false: tick on the timer (phase_lock below)
+  phase_lock: true               # timer ticks only: tick 1.5 ms after the telemetry arrives (at the loop rate)
+  pin_vehicle_address: true      # UDP: drop datagrams from other addresses than the vehicle's (counted);
+                                 #   false for links whose address legitimately changes
   takeoff_altitude_m: 1.5        # climb vertically this much (holding x, y, yaw) before the mission
-  takeoff_timeout_s: 30.0        # vehicle time; not there by then (underpowered, mis-set thrust): hand over      # lockstep: longest wall-clock wait for the vehicle's next frame
+  takeoff_timeout_s: 30.0        # vehicle time; not there by then (underpowered, mis-set thrust): hand over
   geofence:                      # box in the local ENU frame (x east, y north, z up), m
     min_enu_m: [-100.0, -100.0, -2.0]
     max_enu_m: [100.0, 100.0, 50.0]

@@ -43,9 +43,14 @@ time:
 faults:                          # link faults, per direction (inbound = to the vehicle); sim-clock times
   seed: 1
   inbound:  {loss_pct: 0.0, latency_ms: 0.0, jitter_ms: 0.0, duplicate_pct: 0.0, reorder_pct: 0.0,
-             corrupt_pct: 0.0, blackout_s: []}
+             corrupt_pct: 0.0, blackout_s: [], late_duplicate_hz: 0.0, late_duplicate_age_s: [],
+             late_duplicate_windows_s: []}
   outbound: {loss_pct: 0.0, latency_ms: 0.0, jitter_ms: 0.0, duplicate_pct: 0.0, reorder_pct: 0.0,
-             corrupt_pct: 0.0, blackout_s: []}
+             corrupt_pct: 0.0, blackout_s: [], late_duplicate_hz: 0.0, late_duplicate_age_s: [],
+             late_duplicate_windows_s: []}
+  # late_duplicate_*: late_duplicate_hz times per simulated second (within late_duplicate_windows_s
+  # [start, end) windows, or always if none), a packet sent late_duplicate_age_s ago (the ages in
+  # turn) is sent again: what a duplicating or buffering link does.
 guidance:                        # internal controller of Hold / Land / Takeoff / failsafes (CascadedPid)
   rate_hz: 250.0                 # runs at 250 Hz simulated (PX4 mc_pos_control follows the EKF, ~100-250 Hz)
   attitude_p: 6.5                # MC_ROLL_P / MC_PITCH_P, for attitude (not rate) setpoints

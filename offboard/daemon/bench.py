@@ -5,10 +5,14 @@ For each loop rate the mock runs as a separate process (``sitl-mock --speedup 1`
 CPU time is its own), the daemon flies ``config/missions/hover-3m.yaml`` on the wall clock (not
 lockstep), with ATTITUDE and LOCAL_POSITION_NED requested at the loop rate.
 
-* **latency**: from the receipt of the newest telemetry used (its arrival in the event loop) to the
-  send of the setpoint it produced (the daemon's ``loop`` statistics, ``flying`` phase);
-* **lateness**: each setpoint's send time minus its tick's scheduled time on the wall clock;
-  a setpoint is **late** when that exceeds one loop period (every streamed setpoint counts);
+* **latency**: per setpoint sent (``flying`` phase), the age of the newest telemetry it used: from
+  that telemetry's receipt (its arrival in the event loop) to the send (the daemon's ``loop``
+  statistics); **sample latency**: per complete new sample (attitude + position), from its arrival
+  to the send of the first setpoint made from it;
+* **lateness**: each setpoint's send time minus its scheduled time on the wall clock (a timer tick's
+  time; with ``step_on_telemetry``, the watchdog's deadline: a telemetry step comes before it, so
+  its lateness is negative); a setpoint is **late** when that exceeds one loop period (every
+  streamed setpoint counts);
 * with ``--flood-fps N`` a second process (:mod:`offboard.bench_flood`) sends N junk datagrams per
   second to the daemon's UDP port for the whole flight (MAVLink 2 frames from other system ids,
   unknown message ids, random bytes), and what it actually sent, the daemon's drop counters and
@@ -132,6 +136,10 @@ async def measure(rate_hz: float = 250.0, flood_fps: float = 0.0, hold_s: float 
     row: dict[str, Any] = {
         "rate_hz": rate_hz, "ok": res.ok, "reason": res.reason, "loop_rate_hz": lp["loop_rate_hz"],
         "jitter_ms": lp["jitter_ms"], "latency_p50_ms": lp["latency_p50_ms"], "latency_p99_ms": lp["latency_p99_ms"],
+        "sample_latency_p50_ms": lp.get("sample_latency_p50_ms"),
+        "sample_latency_p99_ms": lp.get("sample_latency_p99_ms"),
+        "telemetry_steps_count": lp.get("telemetry_steps"), "timer_steps_count": lp.get("timer_steps"),
+        "step_on_telemetry": lp.get("step_on_telemetry"),
         "lateness_p99_ms": lp.get("lateness_p99_ms"), "lateness_max_ms": lp.get("lateness_max_ms"),
         "late_setpoints_count": lp.get("late_setpoints"), "setpoints_count": float(len(late)),
         # When the worst one was sent: seconds of streaming before it (setpoint index x period).
@@ -204,7 +212,10 @@ def format_rows(rows: list[dict[str, Any]]) -> str:
             f"{f(r['jitter_ms'], '6.2f')}ms {f(r['latency_p50_ms'], '6.2f')}ms {f(r['latency_p99_ms'], '6.2f')}ms "
             f"{f(r['lateness_p99_ms'], '6.2f')}ms {f(r['lateness_max_ms'], '6.2f')}ms "
             f"{f(r['late_setpoints_count'], '9.0f')} {r['cpu_percent_of_one_core']:5.1f}%  {r['reason']}"
-            f" (phase locked: {r.get('phase_locked')})")
+            + (f" (steps on telemetry / watchdog: {f(r.get('telemetry_steps_count'), '.0f')} / "
+               f"{f(r.get('timer_steps_count'), '.0f')}; per-sample latency p50 / p99 "
+               f"{f(r.get('sample_latency_p50_ms'), '.2f')} / {f(r.get('sample_latency_p99_ms'), '.2f')} ms)"
+               if r.get("step_on_telemetry") else f" (phase locked: {r.get('phase_locked')})"))
         if "flood_sent_fps" in r:
             lines.append(f"       flood sent {r['flood_sent_fps']:.0f} frames/s {r['flood_sent_by_kind']}; "
                          f"flooder CPU {r['flood_cpu_percent_of_one_core']:.0f}%")

@@ -53,6 +53,11 @@ class DaemonConfig:
     phase_lock: bool
     geofence: Geofence
     signing: SigningConfig
+    # Keys added after recordings were made carry their default here too, so those still load (replay).
+    #: Drop datagrams from another UDP address than the vehicle's (counted); false for links that move.
+    pin_vehicle_address: bool = True
+    #: Wall clock: step the law as soon as a complete new sample arrived (the timer is the watchdog).
+    step_on_telemetry: bool = True
 
 
 @dataclass(frozen=True)

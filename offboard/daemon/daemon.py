@@ -7,11 +7,20 @@ retries) → ``flying`` (the law, the mission) → ``landing`` (the autopilot's 
 
 The control loop runs on one of two time bases:
 
-* wall clock (a real SITL or vehicle): ticks every 1/rate s of ``time.monotonic()``; the law is
-  stepped with the *vehicle's* timestamp of the state it uses, so a replay of the log is exact.
-  With ``phase_lock`` (default) and telemetry at the loop rate, the ticks are moved to come 1.5 ms
-  after the attitude telemetry arrives (:mod:`offboard.daemon.phase_lock`), so the telemetry→setpoint
-  latency is not up to a period of waiting;
+* wall clock (a real SITL or vehicle), ``step_on_telemetry`` (default): the law is stepped as soon
+  as a *complete new sample* has arrived — an attitude and a position both newer than those of the
+  previous step — right after the chunk that completed it is decoded (as PX4's modules run on their
+  input's publication), so the telemetry→setpoint latency is the decode and the step. The timer is
+  the **watchdog**: when no new sample came within 1.5 periods of the previous setpoint (telemetry
+  late, lost, or slower than the loop), it steps the law on the state it has (predicted to the
+  newest vehicle time, ``predict_latency``) and sends on time; after a watchdog step the next is due
+  one period later. Telemetry faster than the loop steps the law at the telemetry's rate (ask for
+  it at the loop rate: ``telemetry_rate_hz: null``); slower (ArduPilot's 71 Hz into 100 Hz, PX4 SIH's
+  125 Hz estimate into 250 Hz) is stepped on every sample, the watchdog filling the gaps longer
+  than 1.5 periods. The law is always stepped with the *vehicle's* timestamp of the state it uses,
+  so a replay of the log is exact. With ``step_on_telemetry: false`` the loop ticks every 1/rate s
+  of ``time.monotonic()`` instead, and with ``phase_lock`` (and telemetry at the loop rate) the
+  ticks are moved to come 1.5 ms after the attitude telemetry arrives (:mod:`offboard.daemon.phase_lock`);
 * **lockstep** (the bundled mock with ``lockstep``): the daemon grants simulated time. After each
   setpoint it sends SYSTEM_TIME(time_boot_ms = next tick); the mock runs up to there, emits the
   telemetry due, then its own SYSTEM_TIME as an end-of-frame marker, on which the daemon ticks.
@@ -23,11 +32,18 @@ geofence, a controller error or a non-finite setpoint, a vehicle reboot, SIGINT/
 
 Unrelated traffic: once connected, only the target's autopilot (its system id, component 1) is
 decoded; frames from any other source are dropped by the codec after reading their header and
-counted (``MavCodec.accept_sources``). Each newly seen foreign system is logged once ("ignoring
-MAVLink from system N"), the first bad frame once, and the link's counters (filtered by system, bad
-frames by reason, queue peak and bound, drops in the transport, the kernel and the subscriptions,
-telemetry out of order / duplicated) are in :attr:`DaemonResult.link_stats` and, at the end, in one
-``link`` event (so in the recording). Before the target is known, only lockstep markers are used.
+counted (``MavCodec.accept_sources``); on UDP, datagrams from another address than the one the
+vehicle's HEARTBEAT came from are not decoded at all (``pin_vehicle_address``, counted: those frames
+claiming to be the vehicle are spoofed or misrouted). Each newly seen foreign system is logged once
+("ignoring MAVLink from system N"), the first bad frame, unknown message id and foreign address once,
+and the link's counters (filtered by system, bad frames by reason, unknown ids, other addresses,
+queue peak and bound, drops in the transport, the kernel and the subscriptions, telemetry out of
+order / duplicated / off the time base) are in :attr:`DaemonResult.link_stats` and, at the end, in
+one ``link`` event (so in the recording). Before the target is known, only lockstep markers are used.
+
+Vehicle time (:mod:`offboard.daemon.state`): a sample off the vehicle's time base (a late duplicate
+of any age) is dropped and counted; a reboot is declared only when the new time base persists and
+is corroborated, and then stops the law as before; event times never go backwards.
 """
 
 from __future__ import annotations
@@ -71,15 +87,29 @@ MAV_PARAM_TYPE_INT32 = 6
 ACCEPTED = 0
 
 
+def _newer(key: tuple[int, int, int], used: tuple[int, int, int]) -> bool:
+    """A complete new sample: both the attitude and the position advanced (or the vehicle rebooted)."""
+    return key[0] != used[0] or (key[1] > used[1] and key[2] > used[2])
+
+
 class DaemonError(RuntimeError):
     """The flight could not be done (the reason is the message); the vehicle was made safe if possible."""
+
+
+#: Watchdog (``step_on_telemetry``): a telemetry step is followed by a timer step after this many periods.
+WATCHDOG_PERIODS = 1.5
 
 
 @dataclass
 class LoopStats:
     periods_s: list[float] = field(default_factory=list)
+    #: Per setpoint sent while flying: the age of the newest telemetry it used (its arrival → the send).
     latencies_s: list[float] = field(default_factory=list)
+    #: Per complete new sample: its arrival → the send of the first setpoint made from it.
+    sample_latencies_s: list[float] = field(default_factory=list)
     ticks: int = 0
+    telemetry_steps: int = 0  #: ticks started by a complete new sample (``step_on_telemetry``)
+    timer_steps: int = 0  #: ticks started by the timer (the watchdog, or every tick without it)
     wall_start_s: float = field(default_factory=time.monotonic)
     #: Wall clock only: each setpoint's send time minus its tick's scheduled time, s (and the period).
     lateness_s: list[float] = field(default_factory=list)
@@ -94,6 +124,11 @@ class LoopStats:
             "jitter_ms": statistics.pstdev(self.periods_s) * 1e3 if len(self.periods_s) > 1 else None,
             "latency_p50_ms": (pct(self.latencies_s, 0.5) or 0.0) * 1e3 if self.latencies_s else None,
             "latency_p99_ms": (pct(self.latencies_s, 0.99) or 0.0) * 1e3 if self.latencies_s else None,
+            "sample_latency_p50_ms": (pct(self.sample_latencies_s, 0.5) or 0.0) * 1e3 if self.sample_latencies_s
+            else None,
+            "sample_latency_p99_ms": (pct(self.sample_latencies_s, 0.99) or 0.0) * 1e3 if self.sample_latencies_s
+            else None,
+            "telemetry_steps": float(self.telemetry_steps), "timer_steps": float(self.timer_steps),
             "lateness_p99_ms": (pct(self.lateness_s, 0.99) or 0.0) * 1e3 if self.lateness_s else None,
             "lateness_max_ms": max(self.lateness_s) * 1e3 if self.lateness_s else None,
             "late_setpoints": float(sum(x > self.period_s for x in self.lateness_s)) if self.lateness_s else None,
@@ -143,13 +178,20 @@ class OffboardDaemon:
         self.controller = make_controller(settings.controller, output="rates")
         lim = settings.controller.limits
         self.max_rates = (lim.max_roll_rate_rad_s, lim.max_pitch_rate_rad_s, lim.max_yaw_rate_rad_s)
-        self.assembler = StateAssembler()
+        self.assembler = StateAssembler(loop_rate_hz=self.cfg.rate_hz)
         self.kind: AutopilotKind = "px4"
         self.phase = "connect"
         self.events: list[tuple[float, str]] = []
         self.modes: list[str] = []
         self.stats = LoopStats()
         self._phase_lock: PhaseLock | None = None
+        #: Wall clock, step_on_telemetry: step on each complete new sample (module docstring).
+        self._event_driven = self.cfg.step_on_telemetry and not lockstep
+        self._loop_running = False
+        self._step_error: Exception | None = None
+        self._deadline = 0.0  # time.monotonic() by which the next setpoint is due (the watchdog's)
+        self._used: tuple[int, int, int] = (0, 0, 0)  # (reboots, attitude, position counts) of the last step
+        self._credited: tuple[int, int, int] = (0, 0, 0)  # … of the last sample whose latency was counted
         self.record = FlightRecord()
         self.runner = MissionRunner(mission)
         self._mission_logged = 0  # runner.log lines already written as events
@@ -174,7 +216,10 @@ class OffboardDaemon:
         self._ignored_systems: set[int] = set()
         self._bad_logged = False
         self._unknown_logged = False
+        self._address_logged = False
         self._reboots_logged = 0
+        self._forward_logged = 0
+        self._off_base_logged = False
 
     # -- small helpers ------------------------------------------------------------------------
     def _now_vehicle(self) -> float:
@@ -182,9 +227,10 @@ class OffboardDaemon:
         return t if math.isfinite(t) else 0.0
 
     def event(self, text: str, kind: str = "daemon") -> None:
-        """Log *text* at the daemon's current vehicle time (the newest tick or telemetry time)."""
+        """Log *text* at the daemon's current vehicle time (the newest tick or telemetry time), never
+        before the previous event (a reboot restarts the vehicle's clock; the log's does not)."""
         t = max(self.assembler.vehicle_time_s, self._t_tick)
-        t = t if math.isfinite(t) else 0.0
+        t = max(t if math.isfinite(t) else 0.0, self.events[-1][0] if self.events else 0.0)
         self.events.append((t, text))
         if self.recorder is not None:
             self.recorder.event(t, kind, text)
@@ -244,10 +290,16 @@ class OffboardDaemon:
         return True
 
     async def _await_mode(self, name: str, armed: bool | None = None, timeout_s: float | None = None) -> bool:
-        """Wait until the HEARTBEAT shows mode *name* (and the armed state, if given)."""
+        """Wait until the HEARTBEAT shows mode *name* (and the armed state, if given). The state
+        assembler takes that change — with the armed state given, or else unchanged — from a single
+        HEARTBEAT; any other from two in a row (offboard/daemon/state.py)."""
         a = self.assembler
-        return await self._until(lambda: a.mode == name and (armed is None or a.armed == armed),
-                                 timeout_s or self.cfg.mode_confirm_timeout_s)
+        a.expected = (name, a.armed if armed is None else armed)
+        try:
+            return await self._until(lambda: a.mode == name and (armed is None or a.armed == armed),
+                                     timeout_s or self.cfg.mode_confirm_timeout_s)
+        finally:
+            a.expected = None
 
     async def _set_mode(self, name: str, retries: int = 5) -> bool:
         p1, p2, p3 = set_mode_params(self.kind, name)
@@ -350,6 +402,10 @@ class OffboardDaemon:
         age = (t_s - self.assembler.state_time_s) if self.lockstep else max(ages["attitude"], ages["position"])
         if age > self.cfg.stale_after_s:
             self._law_stop = f"telemetry stale ({age * 1e3:.0f} ms)"
+            c = self.assembler.candidate
+            if c is not None and c.behind:
+                self._law_stop += (f"; the vehicle's clock went back to {c.first_s:.3f} s (from {c.from_s:.3f} s): "
+                                   "a reboot, if it persists")
             return self._setpoint
         if not self.cfg.geofence.contains(st.pos_enu_m):
             self._law_stop = f"geofence breached at {tuple(round(v, 2) for v in st.pos_enu_m)}"
@@ -433,9 +489,15 @@ class OffboardDaemon:
         if self.recorder is not None:
             self.recorder.setpoint(t_s, self._setpoint.thrust_norm, self._setpoint.body_rates_frd_rad_s, boot_ms)
             self.recorder.outbound_frame(t_s, frame)
-        rx = max(self.assembler.attitude.rx_time_s, self.assembler.position.rx_time_s)
+        a = self.assembler
+        rx = max(a.attitude.rx_time_s, a.position.rx_time_s)
         if math.isfinite(rx) and self.phase == "flying":
-            self.stats.latencies_s.append(time.monotonic() - rx)
+            now = time.monotonic()
+            self.stats.latencies_s.append(now - rx)
+            key = self._sample_key()
+            if _newer(key, self._credited):
+                self.stats.sample_latencies_s.append(now - rx)
+                self._credited = key
 
     def _grant(self, t_s: float) -> None:
         """Lockstep: let the simulated vehicle run up to *t_s* (SYSTEM_TIME.time_boot_ms)."""
@@ -465,8 +527,65 @@ class OffboardDaemon:
                     await self._frame.wait()
         return True
 
+    def _sample_key(self) -> tuple[int, int, int]:
+        a = self.assembler
+        return a.reboots, a.attitude.count, a.position.count
+
+    def _on_chunk_done(self, chunk: Any) -> None:
+        """``step_on_telemetry``: step now if the chunk just decoded completed a new sample. (In the
+        reader: an error is handed to the loop task, which raises it as its own would be.)"""
+        if self._loop_running and self.phase != "done" and _newer(self._sample_key(), self._used):
+            try:
+                self._step_now("telemetry")
+            except Exception as exc:
+                self._loop_running = False
+                self._step_error = exc
+
+    def _step_now(self, trigger: str) -> None:
+        """One wall-clock tick of the event-driven loop: the law, the setpoint, the next deadline."""
+        now = time.monotonic()
+        if self._last_tick_wall is not None:
+            self.stats.periods_s.append(now - self._last_tick_wall)
+        self._last_tick_wall = now
+        self.stats.ticks += 1
+        if trigger == "telemetry":
+            self.stats.telemetry_steps += 1
+        else:
+            self.stats.timer_steps += 1
+        self._used = self._sample_key()
+        t_s = self.vehicle_time_s
+        self._tick(t_s, trigger)
+        sending = self._streaming
+        self._send_setpoint(t_s)
+        sent = time.monotonic()
+        if sending:
+            self.stats.lateness_s.append(sent - self._deadline)
+        self._deadline = sent + self.period_s * (WATCHDOG_PERIODS if trigger == "telemetry" else 1.0)
+
+    async def _event_loop(self) -> None:
+        """``step_on_telemetry`` on the wall clock: telemetry steps run in the reader
+        (:meth:`_on_chunk_done`); this task is the watchdog."""
+        self.stats.period_s = self.period_s
+        self._deadline = time.monotonic() + self.period_s
+        self._loop_running = True
+        try:
+            while self.phase != "done":
+                if self._step_error is not None:
+                    raise self._step_error
+                delay = self._deadline - time.monotonic()
+                if delay > 0:
+                    await asyncio.sleep(delay)  # the deadline may have moved meanwhile: look again
+                    continue
+                self._step_now("timer")
+                await asyncio.sleep(0)
+        finally:
+            self._loop_running = False
+
     async def _loop(self) -> None:
         """Tick at the loop rate until the flight is over; commands run elsewhere, never in here."""
+        if self._event_driven:
+            await self._event_loop()
+            return
         period = self.stats.period_s = self.period_s
         # Tick k is at k × period exactly (a running sum would drift by ~1 ns and put log times
         # behind the events written at them).
@@ -492,7 +611,8 @@ class OffboardDaemon:
                 self.stats.periods_s.append(now - self._last_tick_wall)
             self._last_tick_wall = now
             self.stats.ticks += 1
-            self._tick(t_s)
+            self.stats.timer_steps += 1
+            self._tick(t_s, None if self.lockstep else "timer")
             sending = self._streaming
             self._send_setpoint(t_s)
             if sending and not self.lockstep:
@@ -508,10 +628,19 @@ class OffboardDaemon:
 
     def _loop_summary(self) -> dict[str, Any]:
         out: dict[str, Any] = dict(self.stats.summary())
+        out["step_on_telemetry"] = self._event_driven
         lock = self._phase_lock
         out["phase_locked"] = lock.locked_ticks / lock.ticks if lock is not None and lock.ticks else None
         out["phase_shift_ms"] = lock.total_shift_s * 1e3 if lock is not None else None
         return out
+
+    def _record_chunk(self, ch: Any) -> None:
+        """Record an inbound chunk on the vehicle's clock (like everything else in the file), in
+        arrival order; on a real link with its wall-clock receive time too."""
+        assert self.recorder is not None
+        self.recorder.inbound_frame(self._now_vehicle(), ch.data, ch.datagram,
+                                    ignored="other address" if self.link.conn.from_other_address(ch) else None,
+                                    t_mono_s=None if self.lockstep else ch.rx_time_s)
 
     def _note_link_drops(self) -> None:
         """Log each newly filtered source system and the first bad frame, once (per tick: cheap)."""
@@ -527,6 +656,11 @@ class OffboardDaemon:
             self._bad_logged = True
             first = next(iter(st.bad_reasons), "?")
             self.event(f"dropping bad frames (first: {first}); counted per reason", "link")
+        if st.other_address_chunks and not self._address_logged:
+            self._address_logged = True
+            self.event(f"ignoring datagrams from other addresses than the vehicle's {self.link.vehicle_peer} "
+                       f"(so far {st.other_address_frames} frames of them claimed to be system "
+                       f"{self.link.target_system}); counted", "link")
         if st.frames_unknown and not self._unknown_logged:
             self._unknown_logged = True
             first_id = next(iter(st.unknown_ids), "?")
@@ -543,30 +677,52 @@ class OffboardDaemon:
                 "filtered_by_system": dict(conn.codec.stats.filtered_by_system),
                 "codec_bad": dict(conn.codec.stats.bad_reasons),
                 "unknown_message_id": dict(conn.codec.stats.unknown_ids),
+                "other_address_chunks": conn.codec.stats.other_address_chunks,
+                "other_address_vehicle_frames": conn.codec.stats.other_address_frames,
                 "dropped_in": tr.stats.dropped_in, "queue_peak": tr.stats.queue_peak, "queue_max": tr.queue_max,
                 "kernel_drops": kernel() if kernel is not None else None,
                 "subscription_dropped": conn.subscription_dropped,
                 "telemetry_out_of_order": a.stale_order, "telemetry_duplicates": a.duplicates,
-                "telemetry_redundant": a.redundant,
+                "telemetry_redundant": a.redundant, "telemetry_off_base": a.off_base,
+                "telemetry_time_bases_dropped": a.time_bases_dropped,
+                "heartbeats_unconfirmed": a.heartbeats_unconfirmed,
                 "telemetry_non_finite": dict(a.non_finite)}
 
     def _note_reboot(self) -> None:
-        """Log a reboot the state assembler saw (once per reboot; per tick, and at the end in case the
-        loop had already stopped when the vehicle's clock went back)."""
+        """Log a reboot or a forward jump of the vehicle's clock the state assembler adopted, once each
+        (per tick, and at the end in case the loop had already stopped), and the first sample off
+        the vehicle's time base (a late duplicate, or the start of a reboot)."""
         a = self.assembler
+        if a.stats.off_base and not self._off_base_logged:
+            self._off_base_logged = True
+            c = a.candidate
+            where = f" (first: stamped {c.first_s:.3f} s at vehicle time {c.from_s:.3f} s)" if c is not None else ""
+            self.event(f"ignoring telemetry off the vehicle's time base{where}; counted, and taken as a reboot "
+                       "only if it persists", "link")
+        if a.reboots == self._reboots_logged and a.forward_jumps == self._forward_logged:
+            return
+        c = a.last_time_base
+        how = (f"{c.samples} samples over {c.span_s:.2f} s, "
+               f"{'HEARTBEAT' if c.heartbeat else 'SYSTEM_TIME'} on the new clock" if c is not None else "")
         if a.reboots != self._reboots_logged:
             self._reboots_logged = a.reboots
             before, after = a.last_reboot_jump_s or (math.nan, math.nan)
-            self.event(f"vehicle clock went back from {before:.3f} s to {after:.3f} s: taken as a reboot, "
-                       "the state from before it is forgotten")
+            self.event(f"vehicle clock went back from {before:.3f} s to {after:.3f} s and stayed there ({how}): "
+                       "taken as a reboot, the state from before it is forgotten")
+        if a.forward_jumps != self._forward_logged:
+            self._forward_logged = a.forward_jumps
+            before, after = a.last_forward_jump_s or (math.nan, math.nan)
+            self.event(f"vehicle clock jumped ahead from {before:.3f} s to {after:.3f} s and stayed there ({how})")
 
-    def _tick(self, t_s: float) -> None:
+    def _tick(self, t_s: float, trigger: str | None = None) -> None:
         self._t_tick = t_s
         a = self.assembler
+        a.tick()  # a candidate time base must last so many ticks (the replay calls it at each tick too)
         self._note_link_drops()
         self._note_reboot()
         if self.recorder is not None:
-            self.recorder.tick(t_s, a.state_time_s, self.phase, target_system=self.link.target_system)
+            self.recorder.tick(t_s, a.state_time_s, self.phase, target_system=self.link.target_system,
+                               trigger=trigger, t_mono_s=None if self.lockstep else time.monotonic())
         if self.phase == "flying":
             if a.reboots:
                 self._law_stop = "vehicle rebooted (timestamps went back)"
@@ -650,10 +806,10 @@ class OffboardDaemon:
             if self.lockstep:
                 self.link.clock = self.vehicle_clock  # command retries on the vehicle's time (link.py)
             conn.on_message.append(lambda m, ch: self._on_message(m, ch.rx_time_s))
+            if self._event_driven:
+                conn.on_chunk_done.append(self._on_chunk_done)
             if self.recorder is not None:
-                rec = self.recorder
-                # Logged on the vehicle's clock (like everything else in the file), in arrival order.
-                conn.on_chunk.append(lambda ch: rec.inbound_frame(self._now_vehicle(), ch.data, ch.datagram))
+                conn.on_chunk.append(self._record_chunk)
             self.link_open.set()
             if conn.endpoint.scheme in ("udpout", "tcp", "serial"):
                 self.link.send_heartbeat()  # a listening vehicle must hear us first
@@ -669,6 +825,9 @@ class OffboardDaemon:
             conn.mav.srcSystem = self.link.target_system  # a companion shares the vehicle's sysid
             # From now on only the target's autopilot is decoded; the rest is dropped at its header.
             conn.codec.accept_sources = frozenset({(self.link.target_system, self.link.target_component)})
+            # … and, on UDP, only from the address its HEARTBEAT came from (pin_vehicle_address).
+            if self.cfg.pin_vehicle_address and self.link.vehicle_peer is not None:
+                conn.accept_peer = self.link.vehicle_peer
             detected = kind_from_heartbeat(int(hb.autopilot))
             if self.cfg.autopilot != "auto":
                 self.kind = self.cfg.autopilot

@@ -64,6 +64,7 @@ class VehicleLink:
         self.clock: Any = WallClock()
         #: With another clock than the wall's: the longest wall-clock wait for one answer, s.
         self.wall_guard_s = 10.0
+        self.vehicle_peer: object = None
 
     async def next_on_clock(self, sub: Subscription, timeout_s: float) -> Any:
         """The next message of *sub* within *timeout_s* of :attr:`clock`; TimeoutError otherwise."""
@@ -99,8 +100,14 @@ class VehicleLink:
                 return False
             if m.type == MAV_TYPE_GCS:
                 return False
-            return self.target_system is None or m.get_srcSystem() == self.target_system
+            if self.target_system is not None and m.get_srcSystem() != self.target_system:
+                return False
+            if not first_peer:  # the first HEARTBEAT taken is the one returned: its sender
+                chunk = self.conn.current_chunk
+                first_peer.append(chunk.peer if chunk is not None and chunk.datagram else None)
+            return True
 
+        first_peer: list[object] = []
         try:
             hb = await self.conn.wait_for({"HEARTBEAT"}, is_autopilot, timeout_s)
         except TimeoutError:
@@ -108,6 +115,8 @@ class VehicleLink:
                             "(is the vehicle running, and is this the right URL and port?)") from None
         self.target_system = hb.get_srcSystem()
         self.autopilot_field = int(hb.autopilot)
+        #: The UDP address the vehicle's HEARTBEAT came from (None on a byte stream).
+        self.vehicle_peer = first_peer[0] if first_peer else None
         return hb
 
     # -- our heartbeat ------------------------------------------------------------------------

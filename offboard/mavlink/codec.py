@@ -165,6 +165,10 @@ class CodecStats:
     #: Frames dropped by the source filter (``MavCodec.accept_sources``), total and by source system.
     filtered: int = 0
     filtered_by_system: collections.Counter[int] = field(default_factory=collections.Counter)
+    #: Datagrams from another address than the pinned one (``MavConnection.accept_peer``), and the
+    #: frames in them that claimed an accepted source (the vehicle's system and component).
+    other_address_chunks: int = 0
+    other_address_frames: int = 0
 
 
 class MavCodec:
@@ -301,6 +305,19 @@ class MavCodec:
         self.stats.frames_ok += fast
         mav.total_packets_received += fast
         return out
+
+    def drop_other_address(self, data: bytes) -> None:
+        """Count a datagram from another address than the vehicle's, which is not decoded: frames
+        claiming an accepted source in ``other_address_frames``, others as filtered by their system."""
+        st = self.stats
+        st.other_address_chunks += 1
+        accept = self.accept_sources or frozenset()
+        for f in split_frames(data) or ():
+            src = (f[5], f[6]) if f[0] == 0xFD else (f[3], f[4])
+            if src in accept:
+                st.other_address_frames += 1
+            else:
+                self._filtered(src[0])
 
     def _filter_frames(self, frames: list[bytes], accept: frozenset[tuple[int, int]]) -> None:
         for f in frames:

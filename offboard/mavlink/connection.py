@@ -9,8 +9,15 @@ One reader task decodes every chunk and hands each message to the subscriptions 
 A subscription is a bounded queue: when a consumer falls behind, its oldest messages are dropped
 and counted (``Subscription.dropped``, and in total ``MavConnection.subscription_dropped``), never
 buffered without bound. Raw chunks can be tapped
-(``on_chunk``) for recording exactly what was received. Leaving the ``async with`` block cancels
-the reader, ends every subscription's iteration and closes the socket.
+(``on_chunk``) for recording exactly what was received, and ``on_chunk_done`` hooks run once all
+of a chunk's messages have been delivered (a whole sample may span several messages). Leaving the
+``async with`` block cancels the reader, ends every subscription's iteration and closes the socket.
+
+**Address pinning.** With :attr:`MavConnection.accept_peer` set (the daemon sets it to its vehicle's
+UDP address once connected), a datagram from any other address is not decoded: its frames are
+counted by :meth:`~offboard.mavlink.codec.MavCodec.drop_other_address` (those claiming an accepted
+source in ``stats.other_address_frames``) and dropped, so nobody else on the port can speak as the
+vehicle. Byte streams (TCP, serial) have one peer and are not pinned.
 """
 
 from __future__ import annotations
@@ -107,6 +114,11 @@ class MavConnection:
         self._reader: asyncio.Task[None] | None = None
         self.on_chunk: list[Callable[[Chunk], None]] = []
         self.on_message: list[Callable[[MAVLinkMessage, Chunk], None]] = []
+        self.on_chunk_done: list[Callable[[Chunk], None]] = []
+        #: The only UDP sender whose datagrams are decoded (module docstring); None: anyone.
+        self.accept_peer: object = None
+        #: The chunk being dispatched (its sender, for a predicate that wants to know).
+        self.current_chunk: Chunk | None = None
         #: Optional per-direction interceptors (fault injection, shaping). When set, the reader hands
         #: every received chunk to ``rx_interceptor`` instead of :meth:`dispatch`, and :meth:`send`
         #: hands every encoded frame to ``tx_interceptor`` instead of the transport; the interceptor
@@ -156,16 +168,27 @@ class MavConnection:
             for sub in list(self._subs):
                 sub.close()
 
+    def from_other_address(self, chunk: Chunk) -> bool:
+        """True if *chunk* is a datagram from another address than :attr:`accept_peer`."""
+        return self.accept_peer is not None and chunk.datagram and chunk.peer is not None \
+            and chunk.peer != self.accept_peer
+
     def dispatch(self, chunk: Chunk) -> list[MAVLinkMessage]:
         """Decode *chunk* and deliver its messages (also used by tests to inject bytes)."""
         for tap in self.on_chunk:
             tap(chunk)
+        if self.from_other_address(chunk):
+            self.codec.drop_other_address(chunk.data)
+            return []
+        self.current_chunk = chunk
         msgs = self.codec.decode(chunk.data, chunk.datagram)
         for msg in msgs:
             for hook in self.on_message:
                 hook(msg, chunk)
             for sub in list(self._subs):
                 sub._offer(msg)
+        for done in self.on_chunk_done:
+            done(chunk)
         return msgs
 
     def subscribe(self, types: Iterable[str] | None = None,

@@ -228,26 +228,36 @@ class UdpTransport(Transport):
             self._udp.close()
 
 
-class _StreamPeer:
-    def __init__(self, owner: Transport, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
-        self.writer = writer
-        self.task = asyncio.get_running_loop().create_task(self._pump(owner, reader))
+class _StreamPeer(asyncio.Protocol):
+    """One TCP connection. Bytes go to the owner's queue straight from ``data_received`` (no
+    StreamReader and no reader task in between: one event-loop iteration less per chunk)."""
 
-    async def _pump(self, owner: Transport, reader: asyncio.StreamReader) -> None:
-        try:
-            while True:
-                data = await reader.read(65536)
-                if not data:
-                    break
-                owner._push(data, False, self)
-        except (ConnectionError, OSError):
-            pass
-        finally:
-            owner._peer_gone(self)  # type: ignore[attr-defined]
+    def __init__(self, owner: TcpTransport) -> None:
+        self.owner = owner
+        self.transport: asyncio.Transport | None = None
+
+    def connection_made(self, transport: asyncio.BaseTransport) -> None:
+        self.transport = transport  # type: ignore[assignment]
+        self.owner._peer_added(self)
+
+    def data_received(self, data: bytes) -> None:
+        self.owner._push(data, False, self)
+
+    def eof_received(self) -> bool | None:
+        return False  # close our side too
+
+    def connection_lost(self, exc: Exception | None) -> None:
+        self.owner._peer_gone(self)
+
+    def close(self) -> None:
+        if self.transport is not None:
+            self.transport.close()
 
 
 class TcpTransport(Transport):
-    """``tcp`` connects to a server (one peer); ``tcpin`` serves any number of clients."""
+    """``tcp`` connects to a server (one peer); ``tcpin`` serves any number of clients. asyncio
+    sets TCP_NODELAY on every TCP socket it makes: a setpoint is sent when written, never held back
+    by Nagle's algorithm waiting for the peer's ACK (``nodelay`` tells whether it is set)."""
 
     #: A client that cannot take this much queued output is cut off rather than buffered forever.
     MAX_WRITE_BUFFER = 1 << 20
@@ -259,25 +269,27 @@ class TcpTransport(Transport):
 
     async def open(self) -> None:
         ep = self.endpoint
+        loop = asyncio.get_running_loop()
         try:
             if ep.scheme == "tcp":
-                reader, writer = await asyncio.wait_for(asyncio.open_connection(ep.host, ep.port), 10.0)
-                self._peers.append(_StreamPeer(self, reader, writer))
+                await asyncio.wait_for(loop.create_connection(lambda: _StreamPeer(self), ep.host, ep.port), 10.0)
             elif ep.scheme == "tcpin":
-                self._server = await asyncio.start_server(self._on_client, ep.host, ep.port)
+                self._server = await loop.create_server(lambda: _StreamPeer(self), ep.host, ep.port)
             else:
                 raise UrlError(f"{ep}: not a TCP endpoint")
         except (TimeoutError, OSError) as exc:
             raise ConnectionError(f"{ep}: cannot connect: {getattr(exc, 'strerror', None) or exc!r}") from None
 
-    async def _on_client(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
-        self._peers.append(_StreamPeer(self, reader, writer))
+    def _peer_added(self, peer: _StreamPeer) -> None:
+        if self._closed:
+            peer.close()
+            return
+        self._peers.append(peer)
 
     def _peer_gone(self, peer: _StreamPeer) -> None:
         if peer in self._peers:
             self._peers.remove(peer)
-        with contextlib.suppress(Exception):
-            peer.writer.close()
+        peer.close()
         if self.endpoint.scheme == "tcp":
             self._fail(ConnectionError("connection closed by the peer"))
 
@@ -285,18 +297,28 @@ class TcpTransport(Transport):
     def has_peer(self) -> bool:
         return bool(self._peers)
 
+    @property
+    def nodelay(self) -> list[bool]:
+        """TCP_NODELAY of each connection's socket."""
+        out = []
+        for peer in self._peers:
+            sock = peer.transport.get_extra_info("socket") if peer.transport is not None else None
+            out.append(bool(sock is not None and sock.getsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY)))
+        return out
+
     def send(self, data: bytes) -> None:
         if not self._peers:
             self.stats.no_peer += 1
             return
         for peer in list(self._peers):
-            transport = peer.writer.transport
-            if transport.is_closing() or transport.get_write_buffer_size() > self.MAX_WRITE_BUFFER:
+            transport = peer.transport
+            if transport is None or transport.is_closing() \
+                    or transport.get_write_buffer_size() > self.MAX_WRITE_BUFFER:
                 self.stats.send_errors += 1
-                peer.task.cancel()
+                peer.close()
                 continue
             try:
-                peer.writer.write(data)
+                transport.write(data)
             except (ConnectionError, OSError, RuntimeError):
                 self.stats.send_errors += 1
                 continue
@@ -306,9 +328,7 @@ class TcpTransport(Transport):
     def close(self) -> None:
         super().close()
         for peer in list(self._peers):
-            peer.task.cancel()
-            with contextlib.suppress(Exception):
-                peer.writer.close()
+            peer.close()
         if self._server is not None:
             self._server.close()
 

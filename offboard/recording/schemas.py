@@ -66,6 +66,9 @@ MAVLINK_IN = root("offboard.MavlinkChunk", {
     "datagram": BOOL,
     "len": INT,
     "data": {"type": "string", "contentEncoding": "base64"},
+    "ignored": {"type": "string", "description": "why the receiver did not decode it (\"other address\": "
+                "a datagram from another UDP address than the vehicle's)"},
+    "t_mono_s": {"type": "number", "description": "wall-clock receive time, time.monotonic() s (a real link)"},
 }, ("datagram", "len", "data"), "One received chunk (UDP datagram or stream piece), raw bytes as received.")
 
 MAVLINK_OUT = root("offboard.MavlinkFrame", {
@@ -139,6 +142,9 @@ TICK = root("offboard.DaemonTick", {
     "reset": BOOL,
     "step": BOOL,
     "target_system": INT,
+    "trigger": {"type": "string", "description": "what started the tick on a real link: \"telemetry\" (a "
+                "complete new sample) or \"timer\" (the watchdog)"},
+    "t_mono_s": {"type": "number", "description": "wall-clock time of the tick, time.monotonic() s (a real link)"},
 }, ("phase", "reset"), "One control-loop tick of the daemon (the replay contract, see offboard.replay.mcap_replay).")
 
 # -- Foxglove well-known schemas (https://docs.foxglove.dev, schemas/jsonschema) ---------------------

@@ -282,11 +282,17 @@ class Recorder:
             self._fh.close()
 
     # -- channels ---------------------------------------------------------------------------------
-    def inbound_frame(self, t_rx_s: float, data: bytes, datagram: bool) -> None:
-        """A received chunk exactly as read (a datagram, or any piece of a byte stream)."""
-        self._write("/mavlink/in", S.MAVLINK_IN, t_rx_s,
-                    {"t_rx_s": t_rx_s, "datagram": bool(datagram), "len": len(data),
-                     "data": base64.b64encode(data).decode("ascii")})
+    def inbound_frame(self, t_rx_s: float, data: bytes, datagram: bool, *, ignored: str | None = None,
+                      t_mono_s: float | None = None) -> None:
+        """A received chunk exactly as read (a datagram, or any piece of a byte stream); *ignored*:
+        why it was not decoded; *t_mono_s*: its wall-clock receive time (a real link)."""
+        msg: dict[str, Any] = {"t_rx_s": t_rx_s, "datagram": bool(datagram), "len": len(data),
+                               "data": base64.b64encode(data).decode("ascii")}
+        if ignored is not None:
+            msg["ignored"] = ignored
+        if t_mono_s is not None:
+            msg["t_mono_s"] = t_mono_s
+        self._write("/mavlink/in", S.MAVLINK_IN, t_rx_s, msg)
 
     def outbound_frame(self, t_s: float, data: bytes) -> None:
         self._write("/mavlink/out", S.MAVLINK_OUT, t_s,
@@ -347,13 +353,17 @@ class Recorder:
         self._write("/events", S.EVENT, t_s, {"t_s": t_s, "kind": str(kind), "text": str(text)})
 
     def tick(self, t_s: float, state_time_s: float, phase: str, *, reset: bool = False, step: bool | None = None,
-             target_system: int | None = None) -> None:
+             target_system: int | None = None, trigger: str | None = None, t_mono_s: float | None = None) -> None:
         """One daemon control tick (see :mod:`offboard.replay.mcap_replay` for the contract)."""
         msg: dict[str, Any] = {"t_s": t_s, "state_time_s": state_time_s, "phase": str(phase), "reset": bool(reset)}
         if step is not None:
             msg["step"] = bool(step)
         if target_system is not None:
             msg["target_system"] = int(target_system)
+        if trigger is not None:
+            msg["trigger"] = trigger
+        if t_mono_s is not None:
+            msg["t_mono_s"] = t_mono_s
         self._write("/daemon/tick", S.TICK, t_s, msg)
 
     def series(self, t_s: float, topic: str, values: Mapping[str, float]) -> None:

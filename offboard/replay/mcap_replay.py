@@ -5,8 +5,9 @@
 * ``config.json`` attachment: ``offboard.conf.to_plain(DaemonSettings)`` of the flight; MCAP
   metadata ``offboard`` may carry ``autopilot`` (px4 / ardupilot) and ``target_system``.
 * ``/mavlink/in``: every received chunk, in arrival order, with its receive time (``t_rx_s``) and
-  ``datagram`` flag. Replayed through one :class:`~offboard.mavlink.codec.MavCodec` (the parser
-  keeps partial frames across stream chunks exactly as the daemon's did).
+  ``datagram`` flag; one marked ``ignored`` was not decoded by the daemon and is skipped. Replayed
+  through one :class:`~offboard.mavlink.codec.MavCodec` (the parser keeps partial frames across
+  stream chunks exactly as the daemon's did).
 * Each decoded message goes to :meth:`StateAssembler.update(msg, t_rx_s)` if it comes from the
   target's autopilot (its system, component 1) — as the daemon's source filter
   (``MavCodec.accept_sources``) and ``VehicleLink.from_target``: before the target is known every
@@ -15,7 +16,9 @@
 * ``/daemon/tick`` per control tick ``{t_s, state_time_s, phase, reset?, step?, target_system?}``,
   then, **if the law was stepped on that tick**, its ``/control/signals`` (which holds the
   ``reference`` passed to ``step``), then the ``/setpoint`` sent. No ``/mavlink/in`` is recorded
-  between a tick and its control signals (the daemon's tick is synchronous). A tick is stepped when
+  between a tick and its control signals (the daemon's tick is synchronous). At each tick the
+  assembler's ``tick()`` comes first, as in the daemon (a new time base must last so many ticks,
+  ``loop_rate_hz`` = ``daemon.rate_hz``). A tick is stepped when
   its ``/control/signals`` follows it (or, if the tick says ``step``, as it says); the step is
   ``controller.step`` with :func:`offboard.daemon.lawstep.law_inputs` of the assembler as it was
   at the tick (the same function the daemon uses). The controller is
@@ -119,7 +122,8 @@ def replay_recording(path: str | Path, recorder: Recorder | None = None, *, conf
     lim = settings_.controller.limits
     max_rates = (lim.max_roll_rate_rad_s, lim.max_pitch_rate_rad_s, lim.max_yaw_rate_rad_s)
     codec = MavCodec(255, 190)
-    asm = StateAssembler(kind="ardupilot" if meta.get("autopilot") == "ardupilot" else "px4")
+    asm = StateAssembler(kind="ardupilot" if meta.get("autopilot") == "ardupilot" else "px4",
+                         loop_rate_hz=settings_.daemon.rate_hz)
     target: int | None = int(meta["target_system"]) if meta.get("target_system", "").isdigit() else None
     now = clock if clock is not None else [0.0]
     skipped: collections.Counter[str] = collections.Counter()
@@ -166,6 +170,9 @@ def replay_recording(path: str | Path, recorder: Recorder | None = None, *, conf
         topic, d = m.topic, m.data
         if topic == "/mavlink/in":
             n_chunks += 1
+            if d.get("ignored"):  # the daemon did not decode it (e.g. another UDP address than the vehicle's)
+                skipped[f"chunk ignored ({d['ignored']})"] += 1
+                continue
             try:
                 raw = base64.b64decode(d["data"], validate=True)
             except (ValueError, KeyError):
@@ -195,6 +202,7 @@ def replay_recording(path: str | Path, recorder: Recorder | None = None, *, conf
             n_ticks += 1
             pending = None
             awaiting = None
+            asm.tick()  # as the daemon's _tick: a candidate time base lasts so many ticks
             if isinstance(d.get("target_system"), int):
                 target = d["target_system"]
             phase = d.get("phase", "")
