@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import asyncio
 import dataclasses
+import socket
 from pathlib import Path
 from typing import Any
 
@@ -96,3 +97,30 @@ async def test_tcp_links_send_without_nagle() -> None:
             await asyncio.sleep(0.01)
         assert [m.get_type() for m in got] == ["HEARTBEAT"]
         assert client.transport.nodelay == [True] and server.transport.nodelay == [True]  # type: ignore[attr-defined]
+
+
+@pytest.mark.slow
+async def test_real_time_flight_over_tcp_like_ardupilot_sitl(tmp_path: Path) -> None:
+    """The ArduPilot personality on a TCP server (ArduPilot SITL's SERIAL0, 5760), the daemon a TCP
+    client, real time: ATTITUDE and LOCAL_POSITION_NED come in one read, each completes a sample,
+    the law steps on it; the flight completes and its recording replays exactly."""
+    from offboard.conf import to_plain
+    from offboard.daemon.config import load_daemon_settings
+    from offboard.daemon.daemon import OffboardDaemon
+    from offboard.recording.writer import Recorder
+    from sitl_mock.config import load_mock_config
+    from sitl_mock.vehicle import MockVehicle
+
+    port = free_port(socket.SOCK_STREAM)
+    mock_cfg = load_mock_config("ardupilot", overrides=[({"link": {"udp_listen": None, "udp_send": None,
+                                                                   "tcp": f"127.0.0.1:{port}"},
+                                                          "time": {"lockstep": False, "speedup": 1.0}}, "test")])
+    settings = load_daemon_settings()
+    path = tmp_path / "flight.mcap"
+    async with MockVehicle(mock_cfg):
+        with Recorder(path, config=to_plain(settings), metadata={"command": "test"}) as rec:
+            res = await OffboardDaemon(settings, _short_mission(), f"tcp:127.0.0.1:{port}", recorder=rec).run()
+    assert res.reason == "mission complete", res.events[-8:]
+    assert res.autopilot == "ardupilot" and res.loop["telemetry_steps"] > 300
+    report = replay_recording(path)
+    assert report["compared_setpoints"] > 200 and report["max_abs_setpoint_diff"] == 0.0, report

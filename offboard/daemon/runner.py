@@ -49,6 +49,10 @@ def format_summary(res: DaemonResult) -> str:
     lines.append(f"loop: {f(lp.get('loop_rate_hz'), 'Hz')}, jitter {f(lp.get('jitter_ms'), 'ms')}, "
                  f"telemetry→setpoint latency p50 {f(lp.get('latency_p50_ms'), 'ms')} / "
                  f"p99 {f(lp.get('latency_p99_ms'), 'ms')}")
+    if lp.get("step_on_telemetry"):
+        lines.append(f"      per sample p50 {f(lp.get('sample_latency_p50_ms'), 'ms')} / "
+                     f"p99 {f(lp.get('sample_latency_p99_ms'), 'ms')}; steps on telemetry "
+                     f"{lp.get('telemetry_steps', 0):.0f}, by the watchdog {lp.get('timer_steps', 0):.0f}")
     lines.append("events:")
     lines += [f"  {t:9.3f} s  {text}" for t, text in res.events]
     return "\n".join(lines)
