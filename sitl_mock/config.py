@@ -2,10 +2,7 @@
 
 Every value lives in ``config/mock/*.yaml``, none in code. Resolution order (later wins, key by key):
 
-1. ``config/controllers/defaults.yaml`` + ``pid.yaml`` under ``position_control`` (the internal
-   PX4-style position controller used by Hold / Land / Takeoff / failsafes), and the vehicle file
-   under both ``plant`` (what is simulated) and ``position_control.model`` (what that controller
-   believes);
+1. the vehicle file under ``plant`` (what is simulated);
 2. ``config/mock/defaults.yaml``;
 3. ``config/mock/<personality>.yaml`` (``px4.yaml`` or ``ardupilot.yaml``);
 4. a mock scenario file (``--scenario``), then ``--set KEY=VALUE`` overrides, then the CLI's own
@@ -25,11 +22,11 @@ from pathlib import Path
 from typing import Any, Literal
 
 from offboard.conf import CONFIG_DIR, ConfigError, Layers, bounds, build, read_yaml
-from offboard.control.config import ControllerConfig
 from offboard.mavlink.signing import SigningConfig
-from offboard.scenario import controller_layers
 from offboard.vehicle import VehicleParams, vehicle_file
 from sitl_mock.disturbances import DisturbanceSpec
+from sitl_mock.estimator import EstimatorConfig
+from sitl_mock.position_control import PositionControlConfig
 
 Vec3 = tuple[float, float, float]
 Personality = Literal["px4", "ardupilot"]
@@ -183,6 +180,11 @@ class StreamRates:
     HOME_POSITION: float | None = field(metadata=bounds(ge=0))
     ATTITUDE_TARGET: float | None = field(metadata=bounds(ge=0))
     POSITION_TARGET_LOCAL_NED: float | None = field(metadata=bounds(ge=0))
+    #: MAVLink common messages outside pymavlink's ardupilotmega dialect (:mod:`sitl_mock.extra_messages`).
+    LINK_NODE_STATUS: float | None = field(default=None, metadata=bounds(ge=0))
+    TIME_ESTIMATE_TO_TARGET: float | None = field(default=None, metadata=bounds(ge=0))
+    CURRENT_EVENT_SEQUENCE: float | None = field(default=None, metadata=bounds(ge=0))
+    CURRENT_MODE: float | None = field(default=None, metadata=bounds(ge=0))
 
     def items(self) -> list[tuple[str, float | None]]:
         return [(name, getattr(self, name)) for name in self.__slots__]  # type: ignore[attr-defined]
@@ -201,6 +203,13 @@ class Px4Params:
     MPC_TKO_SPEED: float = field(metadata=bounds(gt=0))  #: m/s, AUTO.TAKEOFF climb
     MIS_TAKEOFF_ALT: float = field(metadata=bounds(gt=0))  #: m above home, default takeoff altitude
     RTL_RETURN_ALT: float = field(metadata=bounds(ge=0))  #: m above home, AUTO.RTL return altitude
+    # The RTL time estimate (TIME_ESTIMATE_TO_TARGET.safe_return, navigator's RtlTimeEstimator):
+    RTL_MIN_DIST: float = field(metadata=bounds(ge=0))  #: m, closer than this RTL does not climb first
+    RTL_TIME_FACTOR: float = field(metadata=bounds(gt=0))  #: safety factor on the estimate
+    RTL_TIME_MARGIN: int = field(metadata=bounds(ge=0))  #: s, added to the estimate
+    MPC_XY_CRUISE: float = field(metadata=bounds(gt=0))  #: m/s, horizontal speed in auto modes
+    MPC_Z_V_AUTO_UP: float = field(metadata=bounds(gt=0))  #: m/s, auto climb speed
+    MPC_Z_V_AUTO_DN: float = field(metadata=bounds(gt=0))  #: m/s, auto descent speed
 
 
 @dataclass(frozen=True, slots=True)
@@ -225,6 +234,10 @@ class ArduPilotParams:
     LAND_SPEED: float = field(metadata=bounds(gt=0))  #: cm/s, LAND descent
     RTL_ALT: float = field(metadata=bounds(ge=0))  #: cm, RTL return altitude
     MOT_THST_HOVER: float = field(metadata=bounds(gt=0, lt=1))  #: hover thrust of the internal controller
+    #: Body-rate target acceleration limits, cdeg/s² (0: none), ArduCopter AC_AttitudeControl.
+    ATC_ACCEL_R_MAX: float = field(metadata=bounds(ge=0))
+    ATC_ACCEL_P_MAX: float = field(metadata=bounds(ge=0))
+    ATC_ACCEL_Y_MAX: float = field(metadata=bounds(ge=0))
 
 
 @dataclass(frozen=True, slots=True)
@@ -238,20 +251,6 @@ class ArduPilotConfig:
     #: Default NAV_TAKEOFF altitude when param7 is 0 or not finite, m.
     default_takeoff_alt_m: float = field(metadata=bounds(gt=0))
     flight_sw_version: tuple[int, int, int]
-
-
-@dataclass(frozen=True, slots=True)
-class GuidanceConfig:
-    """The internal position controller (:class:`offboard.control.pid.CascadedPid`)."""
-
-    #: Rate at which it runs in simulated time, Hz (PX4 mc_pos_control runs at the EKF rate).
-    rate_hz: float = field(metadata=bounds(gt=0))
-    #: Attitude P gain for attitude setpoints (PX4 MC_ROLL_P), 1/s.
-    attitude_p: float = field(metadata=bounds(gt=0))
-    #: Largest body rate the attitude P loop commands, rad/s.
-    max_rate_rad_s: float = field(metadata=bounds(gt=0))
-    #: Distance at which a takeoff / return leg counts as reached, m.
-    arrive_radius_m: float = field(metadata=bounds(gt=0))
 
 
 @dataclass(frozen=True, slots=True)
@@ -317,10 +316,12 @@ class MockConfig:
     signing: SigningConfig
     time: TimeConfig
     faults: FaultsConfig
-    guidance: GuidanceConfig
+    #: The mock autopilot's own position / attitude control (Hold, Land, Takeoff, failsafes).
+    position_control: PositionControlConfig
+    #: What the autopilot reports and flies on (:mod:`sitl_mock.estimator`): truth or an EKF-like estimate.
+    estimator: EstimatorConfig
     record: RecordConfig
     plant: VehicleParams
-    position_control: ControllerConfig
     #: The personality's own section; only the active personality's file is loaded.
     px4: Px4Config | None = None
     ardupilot: ArduPilotConfig | None = None
@@ -371,45 +372,41 @@ def load_mock_config(personality: str | None = None, vehicle: str | None = None,
     """Load the mock's configuration (see the module docstring for the order of the layers).
 
     *personality* / *vehicle* come from the CLI flags; *overrides* are extra (mapping, source) layers
-    applied last (the CLI's ``--udp-listen`` etc.).
+    applied last (the CLI's ``--udp-listen``, a HIL scenario's ``mock:`` section …). The vehicle is
+    the one the layers name, the personality file's (``px4-sih-quadx`` / ``ardupilot-sitl-quad``)
+    unless a scenario, ``--set``, ``--vehicle`` or an override names another.
     """
     defaults = MOCK_CONFIG_DIR / "defaults.yaml"
-    top = Layers().add_file(defaults)
-    if scenario is not None:
-        top.add_file(scenario)
-    top.add_sets(list(sets))
-    if personality is not None:
-        top.add({"personality": personality}, "--personality")
-    if vehicle is not None:
-        top.add({"vehicle": vehicle}, "--vehicle")
-    # The personality file goes *under* the scenario and --set, so a scenario may override it.
+
+    def stack(personality_file: Path | None, under: Layers | None = None) -> Layers:
+        layers = (under or Layers()).add_file(defaults)
+        if personality_file is not None:  # under the scenario and --set, so a scenario may override it
+            layers.add_file(personality_file)
+        if scenario is not None:
+            layers.add_file(scenario)
+        layers.add_sets(list(sets))
+        if personality is not None:
+            layers.add({"personality": personality}, "--personality")
+        if vehicle is not None:
+            layers.add({"vehicle": vehicle}, "--vehicle")
+        for mapping, source in overrides:
+            layers.add(mapping, source)
+        return layers
+
+    top = stack(None)
     pers = top.get("personality")
     if pers not in PERSONALITIES:
         raise ConfigError(f"{top.source_of('personality')}: personality: {pers!r} is not one of "
                           f"{list(PERSONALITIES)}")
-    layers = Layers()
-    controller_layers(layers, "pid", ("position_control",))
-    veh = top.get("vehicle")
+    layers = stack(MOCK_CONFIG_DIR / f"{pers}.yaml")
+    veh = layers.get("vehicle")
     if not isinstance(veh, str):
-        raise ConfigError(f"{top.source_of('vehicle')}: vehicle: expected a vehicle name or file, got {veh!r}")
+        raise ConfigError(f"{layers.source_of('vehicle')}: vehicle: expected a vehicle name or file, got {veh!r}")
     vfile = vehicle_file(veh)
-    vdata = read_yaml(vfile)
-    layers.add(vdata, str(vfile), ("plant",))
-    layers.add(vdata, str(vfile), ("position_control", "model"))
-    layers.add_file(defaults)
-    layers.add_file(MOCK_CONFIG_DIR / f"{pers}.yaml")
-    if scenario is not None:
-        layers.add_file(scenario)
-    layers.add_sets(list(sets))
-    if personality is not None:
-        layers.add({"personality": personality}, "--personality")
-    if vehicle is not None:
-        layers.add({"vehicle": vehicle}, "--vehicle")
-    for mapping, source in overrides:
-        layers.add(mapping, source)
-    cfg = build(MockConfig, layers.data, layers)
+    full = stack(MOCK_CONFIG_DIR / f"{pers}.yaml", Layers().add(read_yaml(vfile), str(vfile), ("plant",)))
+    cfg = build(MockConfig, full.data, full)
     try:
         cfg.payload_schedule()
     except ValueError as exc:
-        raise ConfigError(f"{layers.source_of('payload')}: {exc}") from None
+        raise ConfigError(f"{full.source_of('payload')}: {exc}") from None
     return cfg

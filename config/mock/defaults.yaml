@@ -2,7 +2,6 @@
 # ardupilot.yaml) override these; a mock scenario file (--scenario) and --set KEY=VALUE override both.
 # Units are in the key names; frames: NED world, FRD body (MAVLink's).
 personality: px4                 # px4 | ardupilot
-vehicle: quad-x                  # config/vehicles/<name>.yaml or a path
 physics_dt_s: 0.001              # 1 kHz rigid-body step (sitl_mock/multirotor.py), whole microseconds
 initial:
   position_ned_m: [0.0, 0.0, 0.0]   # relative to home; z = 0 is on the ground
@@ -51,13 +50,14 @@ faults:                          # link faults, per direction (inbound = to the 
   # late_duplicate_*: late_duplicate_hz times per simulated second (within late_duplicate_windows_s
   # [start, end) windows, or always if none), a packet sent late_duplicate_age_s ago (the ages in
   # turn) is sent again: what a duplicating or buffering link does.
-guidance:                        # internal controller of Hold / Land / Takeoff / failsafes (CascadedPid)
+position_control:                # the mock autopilot's own position/attitude control (sitl_mock/position_control.py):
+                                 # Hold / Land / Takeoff / failsafes; gains per personality in px4.yaml, ardupilot.yaml
   rate_hz: 250.0                 # runs at 250 Hz simulated (PX4 mc_pos_control follows the EKF, ~100-250 Hz)
-  attitude_p: 6.5                # MC_ROLL_P / MC_PITCH_P, for attitude (not rate) setpoints
-  max_rate_rad_s: 3.84           # MC_ROLLRATE_MAX 220 deg/s
   arrive_radius_m: 0.15          # a takeoff / return leg is done within this distance
+estimator:                       # what telemetry reports and the autopilot flies on (sitl_mock/estimator.py)
+  model: ekf                     # ekf: truth through the error model below | ideal: exact truth
+  seed: 1                        # seed of the error processes (lockstep runs stay identical)
+  # position_rate_hz, attitude_rate_hz, delay_s, position_ned_m, velocity_ned_m_s, attitude_rad and
+  # gyro_noise_rad_s: each personality file gives the error model fitted to its real SITL.
 record:                          # sitl-mock --record FILE.mcap (sitl_mock/recording.py); simulated clock
   truth_rate_hz: 50.0            # ground truth (/truth/state, /vehicle/pose, /tf, /truth/disturbance); 0: none
-position_control:                # overrides of config/controllers/defaults.yaml + pid.yaml for the internal controller
-  pid:
-    max_vel_down_m_s: 1.5        # MPC_Z_VEL_MAX_DN

@@ -59,7 +59,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from offboard.clock import ManualClock, WallClock
-from offboard.control import make_controller
+from offboard.control import make_controller, make_velocity_filter
 from offboard.control.types import NonFiniteInputError, Reference
 from offboard.daemon.autopilot import MODES, AutopilotKind, kind_from_heartbeat, set_mode_params
 from offboard.daemon.config import DaemonSettings
@@ -135,6 +135,18 @@ class LoopStats:
         }
 
 
+#: Law-stop reasons of a flight that did not end as planned (besides someone else's mode change or disarm).
+FAILED_STOPS = ("telemetry", "geofence", "controller", "vehicle rebooted", "take-off")
+#: Law-stop reasons set when someone else took the vehicle (``OffboardDaemon._external``).
+EXTERNAL_STOPS = ("the vehicle disarmed", "mode changed to ")
+
+
+def stop_ok(reason: str) -> bool:
+    """Whether a flight whose law stopped for *reason* (and whose hand-over was confirmed) ended as planned:
+    the daemon's ``DaemonResult.ok``."""
+    return not reason.startswith(FAILED_STOPS + EXTERNAL_STOPS)
+
+
 @dataclass
 class FlightRecord:
     """What the loop did, at the loop rate (columns as :data:`offboard.simulate.COLUMNS` where they exist)."""
@@ -176,6 +188,7 @@ class OffboardDaemon:
         self.stop_request = stop or asyncio.Event()
         self.period_s = 1.0 / self.cfg.rate_hz
         self.controller = make_controller(settings.controller, output="rates")
+        self.velocity_filter = make_velocity_filter(settings.controller)
         lim = settings.controller.limits
         self.max_rates = (lim.max_roll_rate_rad_s, lim.max_pitch_rate_rad_s, lim.max_yaw_rate_rad_s)
         self.assembler = StateAssembler(loop_rate_hz=self.cfg.rate_hz)
@@ -386,6 +399,8 @@ class OffboardDaemon:
         if not await self._await_mode(modes.offboard, armed=True):
             raise DaemonError(f"not armed in {modes.offboard}")
         self.controller.reset()
+        if self.velocity_filter is not None:
+            self.velocity_filter.reset()
         self._offboard_t0 = self.vehicle_time_s
         self.phase = "flying"
         self.event("offboard control started")
@@ -393,7 +408,7 @@ class OffboardDaemon:
     # -- the loop -----------------------------------------------------------------------------
     def _law_step(self, t_s: float) -> RateSetpoint:
         """One step of the law in the ``flying`` phase; sets ``_law_stop`` on any safety event."""
-        inputs = law_inputs(self.assembler, t_s, self.cfg.predict_latency)
+        inputs = law_inputs(self.assembler, t_s, self.cfg.predict_latency, self.velocity_filter)
         if inputs is None:
             self._law_stop = "no state"
             return self._setpoint
@@ -862,8 +877,7 @@ class OffboardDaemon:
                         break
                 await self._finish(reason)
                 self._reason = reason
-                ok = not self._external and not reason.startswith(("telemetry", "geofence", "controller",
-                                                                       "vehicle rebooted", "take-off"))
+                ok = not self._external and stop_ok(reason)
             except (DaemonError, CommandTimeout) as exc:
                 self._reason = str(exc)
                 self.event(f"error: {exc}")
