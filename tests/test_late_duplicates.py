@@ -51,7 +51,7 @@ async def test_late_duplicates_of_any_age_and_rate_do_not_disturb_the_flight(
     run = await run_demo("px4", sets=sets, record=path)
     _assert_good_flight(run.metrics)
     res = run.result
-    assert res.modes == ["AUTO.LOITER", "OFFBOARD", "AUTO.LAND"]
+    assert res.modes == ["AUTO.LOITER", "OFFBOARD", "AUTO.LAND", "OFFBOARD"]  # OFFBOARD again after the disarm
     _assert_no_time_going_back(res)
     copies = run.mock.counters.faults_outbound.late_duplicated
     assert copies >= 0.9 * hz * (window[1] - window[0]) - 1
@@ -140,7 +140,8 @@ async def test_frames_claiming_the_vehicle_from_another_address_are_dropped_and_
     ls = res.link_stats
     assert ls["other_address_chunks"] > 2000 and ls["other_address_vehicle_frames"] > ls["other_address_chunks"]
     assert len(_events(res, "ignoring datagrams from other addresses than the vehicle's")) == 1
-    assert not _events(res, "STATUSTEXT spoofed") and res.modes == ["AUTO.LOITER", "OFFBOARD", "AUTO.LAND"]
+    assert not _events(res, "STATUSTEXT spoofed")
+    assert res.modes == ["AUTO.LOITER", "OFFBOARD", "AUTO.LAND", "OFFBOARD"]  # no AUTO.LAND before the landing
     assert max(abs(r) for r in res.record.rows["roll_rad"]) < 0.8  # the clean flight's is ~0.4 rad
 
 

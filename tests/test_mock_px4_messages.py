@@ -12,6 +12,7 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from offboard.mavlink.codec import split_frames, x25crc
+from offboard.mavlink.dialect import mavlink as dialect
 from offboard.mavlink.transport import Chunk
 from offboard.recording.reader import McapRecording
 from sitl_mock import extra_messages as xm
@@ -24,12 +25,11 @@ OFFBOARD = 393216
 EXTRA = (8, 380, 410, 411, 436)
 
 
-def test_crc_extra_follows_mavgen() -> None:
-    # pymavlink's own values for messages it has: ATTITUDE 39, CURRENT_MODE 193 (development dialect).
-    assert xm.crc_extra_of("ATTITUDE", [("uint32_t", "time_boot_ms", 0), *[("float", n, 0) for n in (
-        "roll", "pitch", "yaw", "rollspeed", "pitchspeed", "yawspeed")]]) == mavlink.MAVLink_attitude_message.crc_extra
-    assert xm.crc_extra_of("CURRENT_MODE", [("uint32_t", "custom_mode", 0), ("uint32_t", "intended_custom_mode", 0),
-                                            ("uint8_t", "standard_mode", 0)]) == 193
+def test_the_classes_are_the_project_dialects() -> None:
+    """One definition of these messages: the codec's dialect (its builder is checked against pymavlink's
+    generated classes in tests/test_dialect.py); pymavlink's own CURRENT_MODE has CRC_EXTRA 193."""
+    assert all(dialect.mavlink_map[i] is xm.BY_ID[i] for i in EXTRA)
+    assert xm.CURRENT_MODE.crc_extra == 193
     assert xm.EVENT.unpacker.size == 53 and xm.LINK_NODE_STATUS.unpacker.size == 36  # common.xml field sizes
 
 
