@@ -105,9 +105,12 @@ class Telemetry:
                 yield armed
 
     async def states(self) -> AsyncIterator[TimedState]:
-        """The law's ENU/FLU state each time attitude or position updates (once both are known)."""
+        """The law's ENU/FLU state each time attitude or position updates (once both are known).
+        HEARTBEAT and SYSTEM_TIME go to the assembler too: they corroborate a reboot (a new time
+        base is adopted only then, offboard/daemon/state.py)."""
         asm = StateAssembler(self.kind or "px4")
-        async for m in self._messages({"ATTITUDE", "ATTITUDE_QUATERNION", "LOCAL_POSITION_NED", "ODOMETRY"}):
+        async for m in self._messages({"ATTITUDE", "ATTITUDE_QUATERNION", "LOCAL_POSITION_NED", "ODOMETRY",
+                                       "HEARTBEAT", "SYSTEM_TIME"}):
             if asm.update(m, 0.0) in ("attitude", "position"):
                 st = asm.state()
                 if st is not None:
