@@ -104,7 +104,9 @@ def format_info(d: dict[str, Any]) -> str:
     elif d["format"] == "tlog":
         start = _utc(d.get("start_unix_s"))
         lines.append(f"  {d['frames']} frames from {start}, {d['frames_bad']} bad "
-                     f"({', '.join(f'{k} {v}' for k, v in d['bad_reasons'].items()) or 'none'})")
+                     f"({', '.join(f'{k} {v}' for k, v in d['bad_reasons'].items()) or 'none'}), "
+                     f"{d.get('frames_unknown_id', 0)} of unknown message ids "
+                     f"({', '.join(f'{k} {v}' for k, v in d.get('unknown_ids', {}).items()) or 'none'})")
         lines.append("  systems:")
         for sysid, s in d["systems"].items():
             lines.append(f"    {sysid:>3s}: {s['messages']:7d} messages, components {s['components']}, "

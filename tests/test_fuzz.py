@@ -144,7 +144,10 @@ def test_bad_crc_truncated_and_unknown_frames_are_dropped_and_counted(data: byte
     for frame_ in (bytes(bad), cut, unknown):
         codec = MavCodec(255, 190)
         assert codec.decode(frame_, datagram=True) == []
-        assert codec.stats.frames_bad == 1 and codec.stats.frames_ok == 0, (frame_.hex(), codec.stats)
+        cs = codec.stats
+        # An unknown id is counted as such (its CRC cannot be checked), everything else as bad.
+        assert (cs.frames_unknown, cs.frames_bad) == ((1, 0) if frame_ is unknown else (0, 1)), (frame_.hex(), cs)
+        assert cs.frames_ok == 0
     # Whole frames back to back are all decoded, also behind the garbage (which is counted).
     if not (data[0] == 0xFD and data[2] & 1):
         codec = MavCodec(255, 190)
@@ -428,10 +431,14 @@ def test_yaml_regressions(tmp_path: Path, text: bytes) -> None:
 
 
 # ----------------------------------------------------------------------------------------------- (f) flight
-async def test_a_flight_under_a_stream_of_malformed_frames_completes() -> None:
+@pytest.mark.parametrize("pinned", [False, True], ids=["any-address", "vehicle-address-pinned"])
+async def test_a_flight_under_a_stream_of_malformed_frames_completes(pinned: bool) -> None:
     """A lockstep demo flight while a peer sprays both ends with garbage, bad CRCs, truncated and
     unknown frames, NaN telemetry (as the vehicle, sysid 1), valid frames from other systems, NaN
-    setpoints and stale grants: the flight completes and every setpoint sent is safe."""
+    setpoints and stale grants: the flight completes and every setpoint sent is safe. With the
+    vehicle's address pinned (the default) nothing the peer sends the daemon is decoded — every
+    datagram is counted, those claiming sysid 1 apart; without (``pin_vehicle_address: false``, or a
+    spoofer at the vehicle's address) the daemon decodes it all and drops what is bad."""
     import random
 
     from offboard.demo import run_demo
@@ -496,13 +503,19 @@ async def test_a_flight_under_a_stream_of_malformed_frames_completes() -> None:
         finally:
             sock.close()
 
-    run = await run_demo("px4", sets=["mission=hover-3m"], during=spray)
+    run = await run_demo("px4", sets=["mission=hover-3m", f"offboard.daemon.pin_vehicle_address={str(pinned).lower()}"],
+                         during=spray)
     m = run.metrics
     assert m["ok"], (m["reason"], m["events"][-10:])
     assert m["disarmed"] and m["landed"]
     assert injected[0] > 50
     stats = run.result.link_stats
-    assert sum(stats["codec_bad"].values()) > 10 and sum(stats["telemetry_non_finite"].values()) > 0
+    if pinned:
+        assert stats["other_address_chunks"] > injected[0] // 2 and stats["other_address_vehicle_frames"] > 10
+        assert stats["telemetry_non_finite"] == {} and stats["filtered_by_system"].get(7, 0) > 0
+    else:
+        assert sum(stats["codec_bad"].values()) > 10 and sum(stats["telemetry_non_finite"].values()) > 0
+        assert stats["other_address_chunks"] == 0
     assert stats["other_system"] > 0
     assert run.mock.counters.bad_frames > 10
     assert run.mock.counters.ignored_setpoints  # the NaN setpoints, ignored

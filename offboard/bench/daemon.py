@@ -5,10 +5,14 @@ For each loop rate the mock runs as a separate process (``sitl-mock --speedup 1`
 CPU time is its own), the daemon flies ``config/missions/hover-3m.yaml`` on the wall clock (not
 lockstep), with ATTITUDE and LOCAL_POSITION_NED requested at the loop rate.
 
-* **latency**: from the receipt of the newest telemetry used (its arrival in the event loop) to the
-  send of the setpoint it produced (the daemon's ``loop`` statistics, ``flying`` phase);
-* **lateness**: each setpoint's send time minus its tick's scheduled time on the wall clock;
-  a setpoint is **late** when that exceeds one loop period (every streamed setpoint counts);
+* **latency**: per setpoint sent (``flying`` phase), the age of the newest telemetry it used: from
+  that telemetry's receipt (its arrival in the event loop) to the send (the daemon's ``loop``
+  statistics); **sample latency**: per complete new sample (attitude + position), from its arrival
+  to the send of the first setpoint made from it;
+* **lateness**: each setpoint's send time minus its scheduled time on the wall clock (a timer tick's
+  time; with ``step_on_telemetry``, the watchdog's deadline: a telemetry step comes before it, so
+  its lateness is negative); a setpoint is **late** when that exceeds one loop period (every
+  streamed setpoint counts);
 * with ``--flood-fps N`` a second process (:mod:`offboard.bench.flood`) sends N junk datagrams per
   second to the daemon's UDP port for the whole flight (MAVLink 2 frames from other system ids,
   unknown message ids, random bytes), and what it actually sent, the daemon's drop counters and
@@ -132,6 +136,10 @@ async def measure(rate_hz: float = 250.0, flood_fps: float = 0.0, hold_s: float 
     row: dict[str, Any] = {
         "rate_hz": rate_hz, "ok": res.ok, "reason": res.reason, "loop_rate_hz": lp["loop_rate_hz"],
         "jitter_ms": lp["jitter_ms"], "latency_p50_ms": lp["latency_p50_ms"], "latency_p99_ms": lp["latency_p99_ms"],
+        "sample_latency_p50_ms": lp.get("sample_latency_p50_ms"),
+        "sample_latency_p99_ms": lp.get("sample_latency_p99_ms"),
+        "telemetry_steps_count": lp.get("telemetry_steps"), "timer_steps_count": lp.get("timer_steps"),
+        "step_on_telemetry": lp.get("step_on_telemetry"),
         "lateness_p99_ms": lp.get("lateness_p99_ms"), "lateness_max_ms": lp.get("lateness_max_ms"),
         "late_setpoints_count": lp.get("late_setpoints"), "setpoints_count": float(len(late)),
         # When the worst one was sent: seconds of streaming before it (setpoint index x period).
@@ -143,12 +151,15 @@ async def measure(rate_hz: float = 250.0, flood_fps: float = 0.0, hold_s: float 
         "transport_dropped_count": float(ls.get("dropped_in", conn.transport.stats.dropped_in)),
         "codec_frames_ok_count": float(conn.codec.stats.frames_ok),
         "codec_frames_bad_count": float(conn.codec.stats.frames_bad),
+        "codec_frames_unknown_id_count": float(conn.codec.stats.frames_unknown),
         "other_system_frames_count": float(ls.get("other_system", daemon.link.stats.other_system)),
         "kernel_socket_drops_count": _num(ls.get("kernel_drops")),
         "receive_queue_peak_count": _num(ls.get("queue_peak")),
         "gc_collections_count": float(len(pauses)), "gc_pause_max_ms": 1e3 * max(pauses) if pauses else None,
         "sitl_mock_peak_rss_mib": mock_rss, "flood_fps_target": flood_fps,
-        "link_stats": {**{k: v for k, v in ls.items() if k not in ("filtered_by_system", "codec_bad")},
+        "link_stats": {**{k: v for k, v in ls.items()
+                          if k not in ("filtered_by_system", "codec_bad", "unknown_message_id")},
+                       "unknown_message_ids": len(ls.get("unknown_message_id") or {}),
                        "filtered_systems": len(ls.get("filtered_by_system") or {}),
                        "codec_bad_top10": dict(collections.Counter(ls.get("codec_bad") or {}).most_common(10))},
     }
@@ -201,14 +212,18 @@ def format_rows(rows: list[dict[str, Any]]) -> str:
             f"{f(r['jitter_ms'], '6.2f')}ms {f(r['latency_p50_ms'], '6.2f')}ms {f(r['latency_p99_ms'], '6.2f')}ms "
             f"{f(r['lateness_p99_ms'], '6.2f')}ms {f(r['lateness_max_ms'], '6.2f')}ms "
             f"{f(r['late_setpoints_count'], '9.0f')} {r['cpu_percent_of_one_core']:5.1f}%  {r['reason']}"
-            f" (phase locked: {r.get('phase_locked')})")
+            + (f" (steps on telemetry / watchdog: {f(r.get('telemetry_steps_count'), '.0f')} / "
+               f"{f(r.get('timer_steps_count'), '.0f')}; per-sample latency p50 / p99 "
+               f"{f(r.get('sample_latency_p50_ms'), '.2f')} / {f(r.get('sample_latency_p99_ms'), '.2f')} ms)"
+               if r.get("step_on_telemetry") else f" (phase locked: {r.get('phase_locked')})"))
         if "flood_sent_fps" in r:
             lines.append(f"       flood sent {r['flood_sent_fps']:.0f} frames/s {r['flood_sent_by_kind']}; "
                          f"flooder CPU {r['flood_cpu_percent_of_one_core']:.0f}%")
         lines.append(f"       daemon: datagrams in {r['datagrams_in_count']:.0f}, queue drops "
                      f"{r['transport_dropped_count']:.0f}, kernel drops {f(r['kernel_socket_drops_count'], '.0f')}, "
                      f"queue peak {f(r['receive_queue_peak_count'], '.0f')}, bad frames "
-                     f"{r['codec_frames_bad_count']:.0f}, other-system frames {r['other_system_frames_count']:.0f}")
+                     f"{r['codec_frames_bad_count']:.0f}, unknown ids {r['codec_frames_unknown_id_count']:.0f}, "
+                     f"other-system frames {r['other_system_frames_count']:.0f}")
         lines.append(f"       GC: {r['gc_collections_count']:.0f} collections, longest "
                      f"{f(r['gc_pause_max_ms'], '.2f')} ms; "
                      f"preempted {r['involuntary_context_switches_count']:.0f} times; machine load average "
