@@ -9,16 +9,20 @@ paper's reproduction, the demo); ``ekf`` (the default of both personalities) rep
 
     estimate(t) = truth(t − delay_s) + error(t)
 
-per axis, with ``error = mean + s(t)``, where ``s`` is a first-order Gauss-Markov process
+per axis, with ``error = mean + s(t) + q(t)``, where ``s`` is a first-order Gauss-Markov process
 (standard deviation ``sigma``, correlation time ``tau_s``) passed through a first-order lag
-``smooth_s``:
+``smooth_s``, and ``q`` a second, fast Gauss-Markov process (``fast_sigma``, ``fast_tau_s``):
 
     g[k+1] = φ g[k] + sigma·√(1 − φ²)·w[k],   φ = exp(−Δt / tau_s),   w ~ N(0, 1)
     s[k+1] = s[k] + β (g[k+1] − s[k]),         β = 1 − exp(−Δt / smooth_s)   (β = 1 when smooth_s = 0)
+    q[k+1] = φ_f q[k] + fast_sigma·√(1 − φ_f²)·w'[k],   φ_f = exp(−Δt / fast_tau_s)
 
-The lag is what makes the model match the *increments* of a real estimate as well as its wander: a
-bare Gauss-Markov process of the same σ and τ jitters 2-3× more from one sample to the next than
-PX4's EKF output, and a law that differentiates velocity (the NDO) sees exactly that jitter.
+The lagged slow part carries the wander and falls off as f⁻⁴ above 1/(2π smooth_s); the fast part
+sets the sample-to-sample jitter and the high-frequency floor. Together they match a real
+estimate's spectrum band by band (PX4 EKF2's velocity error falls as f⁻³ between 0.3 and 3 Hz and
+flattens to f⁻¹·⁷ above): a single Gauss-Markov process of the same σ and τ has 3-5× too much power
+at 1-3 Hz — where a position loop crosses over, so a law flown on it chatters twice as much as on
+the real SITL — and jitters 2-3× more from one sample to the next.
 Position and velocity errors are independent processes, as measured: PX4's estimated velocity is
 0.1-0.4 m/s off while the derivative of its estimated position is only 0.05-0.1 m/s off, so the
 two are *not* kinematically consistent. Attitude errors are added to the ZYX Euler angles (FRD
@@ -31,7 +35,7 @@ message carries the time of the sample it reports: a 100 Hz LOCAL_POSITION_NED s
 estimate steps its ``time_boot_ms`` by 8 or 16 ms, as on real PX4.
 
 **Determinism.** One NumPy generator seeded by ``estimator.seed``, drawn in a fixed order (position,
-velocity, attitude, gyro) at each publication: lockstep runs stay identical. The noise sequence
+velocity — each slow part, then its fast part if it has one —, attitude, gyro) at each publication: lockstep runs stay identical. The noise sequence
 depends only on the seed and the publication schedule, never on the link.
 
 The fitted values live in ``config/mock/px4.yaml`` and ``config/mock/ardupilot.yaml`` with how they
@@ -72,9 +76,13 @@ class AxisErrors:
     tau_s: Vec3 = field(metadata=bounds(gt=0))
     #: Time constant of the first-order lag applied to it, per axis, s (0: none).
     smooth_s: Vec3 = field(metadata=bounds(ge=0))
+    #: Standard deviation of the fast Gauss-Markov part, per axis (0: none).
+    fast_sigma: Vec3 = field(default=(0.0, 0.0, 0.0), metadata=bounds(ge=0))
+    #: Its correlation time, per axis, s.
+    fast_tau_s: Vec3 = field(default=(0.05, 0.05, 0.05), metadata=bounds(gt=0))
 
     def __post_init__(self) -> None:
-        for name in ("mean", "sigma", "tau_s", "smooth_s"):
+        for name in ("mean", "sigma", "tau_s", "smooth_s", "fast_sigma", "fast_tau_s"):
             if not all(math.isfinite(v) for v in getattr(self, name)):
                 raise ValueError(f"{name} must be finite")
 
@@ -106,25 +114,38 @@ class EstimatorConfig:
 class _Process:
     """Three lagged Gauss-Markov processes (one quantity), stepped at a fixed interval."""
 
-    __slots__ = ("_a", "_b", "_beta", "_g", "_mean", "_s", "value")
+    __slots__ = ("_a", "_af", "_b", "_beta", "_bf", "_fast", "_g", "_mean", "_q", "_s", "value")
 
     def __init__(self, errors: AxisErrors, dt_s: float, rng: np.random.Generator) -> None:
         phi = [math.exp(-dt_s / tau) for tau in errors.tau_s]
         self._a = phi
         self._b = [sig * math.sqrt(max(0.0, 1.0 - p * p)) for sig, p in zip(errors.sigma, phi)]
         self._beta = [1.0 if sm <= 0.0 else 1.0 - math.exp(-dt_s / sm) for sm in errors.smooth_s]
+        phi_f = [math.exp(-dt_s / tau) for tau in errors.fast_tau_s]
+        self._af = phi_f
+        self._bf = [sig * math.sqrt(max(0.0, 1.0 - p * p)) for sig, p in zip(errors.fast_sigma, phi_f)]
+        #: Draws for the fast part only when it exists, so a model without it keeps its noise sequence.
+        self._fast = any(errors.fast_sigma)
         self._mean = errors.mean
         # Start in the stationary distribution, so the first seconds are like any others.
         self._g = [sig * float(w) for sig, w in zip(errors.sigma, rng.standard_normal(3))]
         self._s = list(self._g)
-        self.value: Vec3 = tuple(m + s for m, s in zip(self._mean, self._s))  # type: ignore[assignment]
+        self._q = ([sig * float(w) for sig, w in zip(errors.fast_sigma, rng.standard_normal(3))] if self._fast
+                   else [0.0, 0.0, 0.0])
+        q = self._q
+        self.value: Vec3 = tuple(m + s + qi for m, s, qi in zip(self._mean, self._s, q))  # type: ignore[assignment]
 
-    def step(self, w: Sequence[float]) -> Vec3:
-        g, s, a, b, beta, mean = self._g, self._s, self._a, self._b, self._beta, self._mean
+    def step(self, w: Sequence[float], rng: np.random.Generator) -> Vec3:
+        g, s, a, b, beta, mean, q = self._g, self._s, self._a, self._b, self._beta, self._mean, self._q
         for i in range(3):
             g[i] = a[i] * g[i] + b[i] * w[i]
             s[i] += beta[i] * (g[i] - s[i])
-        self.value = (mean[0] + s[0], mean[1] + s[1], mean[2] + s[2])
+        if self._fast:
+            wf = rng.standard_normal(3)
+            af, bf = self._af, self._bf
+            for i in range(3):
+                q[i] = af[i] * q[i] + bf[i] * wf[i]
+        self.value = (mean[0] + s[0] + q[0], mean[1] + s[1] + q[1], mean[2] + s[2] + q[2])
         return self.value
 
 
@@ -198,14 +219,14 @@ class Estimator:
         _, pos, vel, q, omega = truth
         normal = self._rng.standard_normal
         if t_us >= self._next_pos_us:
-            ep = self._pos.step(normal(3))
-            ev = self._vel.step(normal(3))
+            ep = self._pos.step(normal(3), self._rng)
+            ev = self._vel.step(normal(3), self._rng)
             self.pos_ned_m = (pos[0] + ep[0], pos[1] + ep[1], pos[2] + ep[2])
             self.vel_ned_m_s = (vel[0] + ev[0], vel[1] + ev[1], vel[2] + ev[2])
             self.t_position_us = t_us
             self._next_pos_us = (t_us // self._pos_us + 1) * self._pos_us
         if t_us >= self._next_att_us:
-            ea = self._att.step(normal(3))
+            ea = self._att.step(normal(3), self._rng)
             roll, pitch, yaw = euler_from_quat(q)
             self.q_ned_frd = quat_from_euler(roll + ea[0], pitch + ea[1], yaw + ea[2])
             sig = self.cfg.gyro_noise_rad_s

@@ -28,6 +28,13 @@ prefilter:                      # step references -> r, r_dot, r_ddot (ndo-sbc.m
 velocity_filter:                # daemon/replay: the law's velocity made consistent with the estimated
   enabled: false                #   position (offboard/control/velocity_filter.py); the paper plant is exact
   omega_rad_s: 2.0              #   crossover: below it the velocity is the position's derivative
+drag:                           # rate-output mode: f = -D v in the x, y channels (offboard/control/drag.py)
+  enabled: false                #   the paper's model has none
+  initial_1_s: null             #   null: the controller model's airframe drag / mass
+  adaptive: true                #   learn D from the observer's residual while moving
+  gain_s_m2: 0.2                #   gamma: ~5 s to converge at 1 m/s
+  min_speed_m_s: 0.3            #   hold D below this horizontal speed (nothing to learn in hover)
+  max_1_s: 2.0                  #   projection onto [0, max]
 limits:
   enabled: true
   min_thrust_n: 0.0

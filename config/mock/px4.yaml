@@ -83,11 +83,16 @@ estimator:                       # EKF2 on SIH, fitted to ../shared/sitl/px4-sih
     sigma: [0.08, 0.35, 0.34]
     tau_s: [3.0, 10.0, 10.0]
     smooth_s: [0.45, 0.5, 0.8]   # the estimate's 2nd differences at 8 ms: 0.12 / 0.27 / 0.16 mm (a smooth output)
-  velocity_ned_m_s:              # measured std 0.09-0.10 / 0.31-0.39 / 0.13-0.15 m/s; increments 0.003 / 0.009 / 0.007 m/s
+  velocity_ned_m_s:              # measured std 0.09-0.10 / 0.31-0.39 / 0.13-0.15 m/s; increments 0.003 / 0.009 / 0.007 m/s;
+    # error PSD, (m/s)^2/Hz, in 0.1-0.3 / 0.3-1 / 1-3 / 3-10 Hz: north 3.4e-3 4.4e-4 2.2e-5 1.8e-6,
+    # east 2.6e-2 2.5e-3 1.5e-4 1.9e-5, down 1.2e-2 1.8e-3 1.4e-4 1.3e-5 (Welch, both hovers). The slow
+    # lagged part carries the wander and the 0.3-3 Hz fall; the fast part the jitter (fit: within 2x per band).
     mean: [0.02, 0.0, 0.0]
-    sigma: [0.10, 0.40, 0.15]
-    tau_s: [2.5, 6.0, 3.5]
-    smooth_s: [0.03, 0.02, 0.01]
+    sigma: [0.113, 0.50, 0.157]
+    tau_s: [3.0, 10.0, 3.5]
+    smooth_s: [0.2, 0.5, 0.1]
+    fast_sigma: [0.0045, 0.020, 0.0126]
+    fast_tau_s: [0.06, 0.06, 0.06]
   attitude_rad:                  # measured std 0.9-1.3 / 0.3-0.6 / 1.9-2.5 deg; 1/e 2.5-3.1 / 1.6-2.9 / 3.3-4.1 s
     mean: [0.0, 0.0, 0.0]        # window means vary between flights (pitch 0 to -2.1 deg): not a fixed bias
     sigma: [0.0230, 0.0089, 0.0459]

@@ -80,6 +80,33 @@ class VelocityFilterConfig:
     omega_rad_s: float = field(metadata=bounds(gt=0, le=50))
 
 
+@dataclass(frozen=True, slots=True)
+class DragConfig:
+    """Linear aerodynamic drag in the x, y channels' model f = −D̂ v (offboard/control/drag.py).
+
+    ``initial_1_s``: D̂ at the start, 1/s (null: the model's airframe drag over its mass, or 0 without
+    an airframe). ``adaptive``: learn D̂ from the observer's residual, D̂̇ = −γ (d̂ₓ vₓ + d̂ᵧ vᵧ), only
+    while the horizontal speed exceeds ``min_speed_m_s``, projected onto [0, ``max_1_s``]."""
+
+    enabled: bool
+    initial_1_s: float | None = field(metadata=bounds(ge=0))
+    adaptive: bool
+    #: γ, s/m² (D̂ in 1/s, d̂ in m/s², v in m/s).
+    gain_s_m2: float = field(metadata=bounds(ge=0))
+    min_speed_m_s: float = field(metadata=bounds(ge=0))
+    max_1_s: float = field(metadata=bounds(gt=0))
+
+    def __post_init__(self) -> None:
+        if self.initial_1_s is not None and self.initial_1_s > self.max_1_s:
+            raise ValueError(f"initial_1_s ({self.initial_1_s}) must not exceed max_1_s ({self.max_1_s})")
+
+
+#: Where a configuration does not name it: no drag in the model, as before it existed (old recordings
+#: replay bit for bit). ``config/controllers/defaults.yaml`` sets it.
+DRAG_ABSENT = DragConfig(enabled=False, initial_1_s=0.0, adaptive=False, gain_s_m2=0.0, min_speed_m_s=0.0,
+                         max_1_s=1.0)
+
+
 #: The filter's setting where a configuration does not name it: off, as in the versions before it
 #: existed, so their recordings replay bit for bit. ``config/controllers/defaults.yaml`` sets it.
 VELOCITY_FILTER_ABSENT = VelocityFilterConfig(enabled=False, omega_rad_s=2.0)
@@ -159,6 +186,8 @@ class ControllerConfig:
     model: VehicleParams
     #: Velocity made consistent with the estimated position before the law sees it (daemon and replay).
     velocity_filter: VelocityFilterConfig = VELOCITY_FILTER_ABSENT
+    #: Linear drag in the x, y channels' model (rate-output mode; the paper's plant has none).
+    drag: DragConfig = DRAG_ABSENT
 
     def __post_init__(self) -> None:
         if not self.command_filter.enabled:

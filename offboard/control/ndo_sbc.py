@@ -30,6 +30,7 @@ import math
 from typing import Literal
 
 from offboard.control.config import CHANNELS, ControllerConfig
+from offboard.control.drag import LinearDrag
 from offboard.control.filters import CriticallyDampedFilter
 from offboard.control.ndo import DisturbanceObserver, InputHistory
 from offboard.control.sliding import SlidingChannel
@@ -82,6 +83,10 @@ class NdoSbcController:
                                              wrap=(ch == "yaw")) for ch in CHANNELS)
         self.observers = tuple(DisturbanceObserver(cfg.gains.of(ch).a) for ch in CHANNELS)
         self._use_ndo = cfg.ndo_enabled
+        af = model.airframe
+        model_drag = (af.drag_coeff_frd_n_per_m_s[0] / model.mass_kg) if af is not None else 0.0
+        #: f = −D̂ v in the x, y channels (rate-output mode only: the paper's plant has no drag).
+        self.drag = LinearDrag(cfg.drag, model_drag) if cfg.drag.enabled and output == "rates" else None
         self._prefilter = (tuple(CriticallyDampedFilter(cfg.prefilter.omega_n_rad_s) for _ in range(4))
                            if cfg.prefilter.enabled else None)
         w_cf = cfg.command_filter.omega_n_rad_s
@@ -119,6 +124,8 @@ class NdoSbcController:
             ch.reset()
         for obs in self.observers:
             obs.reset()
+        if self.drag is not None:
+            self.drag.reset()
         self._inputs.clear()
         self._t_prev = None
         self._ts_prev = None
@@ -173,6 +180,11 @@ class NdoSbcController:
             dh = [0.0] * 6
         for ch in self.channels:
             ch.adapt(dt)
+        drag = self.drag
+        drag_before = drag.d_1_s if drag is not None else 0.0
+        if drag is not None and self._use_ndo:
+            drag.adapt(dt_obs, dh[0], dh[1], vx, vy)
+        dk = drag.d_1_s if drag is not None else 0.0
 
         # 2. References (prefilter started at the measured position/velocity and yaw).
         pf = self._prefilter
@@ -205,8 +217,8 @@ class NdoSbcController:
             u1 = self.thrust_model.newtons(thrust_norm)  # what the vehicle is actually asked for
         # 4. x, y channels → (ux, uy) → φd, θd.
         g_xy = max(u1, self._thrust_floor_n) / m
-        ux_dem, e1x, e2x, sx, _ = ch_x.law(px, vx, rx, rdx, rddx, 0.0, g_xy, dh[0])
-        uy_dem, e1y, e2y, sy, _ = ch_y.law(py, vy, ry, rdy, rddy, 0.0, g_xy, dh[1])
+        ux_dem, e1x, e2x, sx, _ = ch_x.law(px, vx, rx, rdx, rddx, -dk * vx, g_xy, dh[0])
+        uy_dem, e1y, e2y, sy, _ = ch_y.law(py, vy, ry, rdy, rddy, -dk * vy, g_xy, dh[1])
         tilt_sat = False
         ux, uy = ux_dem, uy_dem
         if self._limits:
@@ -254,13 +266,16 @@ class NdoSbcController:
         ux_real, uy_real = virtual_inputs(phi, theta, psi)
         if self._use_ndo:
             u1_obs = u1 if torque_mode else self._delivered_thrust(u1, dt)
-            self._inputs.add(t_s, (u1_obs / m * ux_real, u1_obs / m * uy_real, -grav + tilt_cos / m * u1_obs,
+            self._inputs.add(t_s, (u1_obs / m * ux_real - dk * vx, u1_obs / m * uy_real - dk * vy,
+                                   -grav + tilt_cos / m * u1_obs,
                                    *w_att))
         if thrust_sat:
             ch_z.hold_adaptation()
         if thrust_sat or tilt_sat:
             ch_x.hold_adaptation()
             ch_y.hold_adaptation()
+            if drag is not None:
+                drag.d_1_s = drag_before
         if att_sat:
             ch_r.hold_adaptation()
             ch_p.hold_adaptation()
@@ -275,6 +290,6 @@ class NdoSbcController:
             d_hat=tuple(dh),  # type: ignore[arg-type]
             euler_desired_rad=(phi_d, theta_d, rw), u_xy_cmd=(ux, uy), u_xy_applied=(ux_real, uy_real),
             thrust_demand_n=u1_dem, thrust_saturated=thrust_sat, tilt_saturated=tilt_sat,
-            attitude_saturated=att_sat)
+            attitude_saturated=att_sat, drag_1_s=dk)
         return ControlOutput(thrust_n=u1, thrust_norm=thrust_norm, body_rates_flu_rad_s=body,
                              u_attitude=u_att, signals=signals)

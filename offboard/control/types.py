@@ -83,6 +83,8 @@ class ControlSignals:
     thrust_saturated: bool
     tilt_saturated: bool
     attitude_saturated: bool
+    #: Horizontal drag coefficient D̂ of the channel model f = −D̂ v, 1/s (0: no drag model).
+    drag_1_s: float = 0.0
 
 
 @dataclass(frozen=True, slots=True)

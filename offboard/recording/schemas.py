@@ -114,6 +114,7 @@ CONTROL_SIGNALS = root("offboard.ControlSignals", {
     "thrust_saturated": BOOL,
     "tilt_saturated": BOOL,
     "attitude_saturated": BOOL,
+    "drag_1_s": {**NUM, "description": "horizontal drag coefficient D of the model f = -D v, 1/s (rate mode)"},
     "reference": REFERENCE,
 }, ("body_rates_flu_rad_s", "ref", "ref_rate", "ref_acc", "e1", "e2", "s", "delta_hat", "d_hat",
     "euler_desired_rad", "u_xy_cmd", "u_xy_applied", "thrust_saturated", "tilt_saturated",

@@ -329,7 +329,7 @@ class Recorder:
             "u_xy_applied": {"x": sg.u_xy_applied[0], "y": sg.u_xy_applied[1]},
             "thrust_demand_n": sg.thrust_demand_n, "thrust_saturated": bool(sg.thrust_saturated),
             "tilt_saturated": bool(sg.tilt_saturated), "attitude_saturated": bool(sg.attitude_saturated),
-            "reference": reference_dict(ref),
+            "drag_1_s": sg.drag_1_s, "reference": reference_dict(ref),
         }
         if out.u_attitude is not None:
             ua = out.u_attitude
