@@ -71,6 +71,19 @@ async def run_demo(personality: str = "px4", scenario: str | Path | None = None,
                           name=str(layers.get("name", "demo")), lockstep=lockstep, during=during, record=record)
 
 
+#: The tuning profile for a mock that reports its exact truth (config/controllers/tuning/).
+EXACT_TELEMETRY_TUNING = "exact-telemetry"
+
+
+def exact_telemetry_tuning(mock_cfg: MockConfig) -> list[tuple[dict[str, Any], str]]:
+    """The daemon layer that selects the exact-telemetry tuning when the mock reports exact truth
+    (``estimator.model: ideal``), under the scenario's own ``offboard`` overrides: the daemon's
+    defaults are tuned for real autopilots and their estimates, which the ideal mock is not."""
+    if mock_cfg.estimator.model != "ideal":
+        return []
+    return [({"tuning": EXACT_TELEMETRY_TUNING}, "the embedded mock reports exact truth (estimator.model: ideal)")]
+
+
 async def fly_mock(personality: str, mission: Mission,
                    mock_overrides: Sequence[tuple[Mapping[str, Any], str]] = (),
                    offboard_overrides: Sequence[tuple[Mapping[str, Any], str]] = (),
@@ -85,7 +98,7 @@ async def fly_mock(personality: str, mission: Mission,
     time_cfg = {"lockstep": lockstep, "hold_until_first_grant": lockstep, "speedup": 1e9 if lockstep else 1.0}
     mock_cfg = load_mock_config(personality, overrides=[*mock_overrides,
                                                         ({"link": link, "time": time_cfg}, command)])
-    settings = load_daemon_settings(overrides=list(offboard_overrides))
+    settings = load_daemon_settings(overrides=[*exact_telemetry_tuning(mock_cfg), *offboard_overrides])
     wall0 = time.monotonic()
     with contextlib.ExitStack() as stack:
         recorder = None

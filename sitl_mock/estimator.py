@@ -35,7 +35,8 @@ message carries the time of the sample it reports: a 100 Hz LOCAL_POSITION_NED s
 estimate steps its ``time_boot_ms`` by 8 or 16 ms, as on real PX4.
 
 **Determinism.** One NumPy generator seeded by ``estimator.seed``, drawn in a fixed order (position,
-velocity — each slow part, then its fast part if it has one —, attitude, gyro) at each publication: lockstep runs stay identical. The noise sequence
+velocity — each slow part, then its fast part if it has one —, attitude, gyro) at each publication:
+lockstep runs stay identical. The noise sequence
 depends only on the seed and the publication schedule, never on the link.
 
 The fitted values live in ``config/mock/px4.yaml`` and ``config/mock/ardupilot.yaml`` with how they

@@ -258,8 +258,6 @@ KNOWN_DEVIATIONS: dict[tuple[str, str], str] = {
     ("px4-sih-hover-2p5-30-pid", "est_attitude_mean_deg"):
         "PX4's EKF tilt offset differs between flights (pitch -2.1 deg here, 0.0 in the robust hover): slower than "
         "the estimator model's 3-6 s processes",
-    ("px4-sih-hover-2p5-30-pid", "est_attitude_corr_time_s"):
-        "the same slow offset lengthens the real window's correlation time (yaw 5.2 s vs the model's 2.9 ± 0.8 s)",
     ("ardupilot-hil-session@50-62s", "est_velocity_std_m_s"):
         "EKF3's down-velocity error in this window is half the model's (0.8 vs 1.6 ± 0.3 mm/s)",
     ("ardupilot-hil-session@50-62s", "est_attitude_mean_deg"):

@@ -339,6 +339,30 @@ def _short_takeoff_hover(tmp_path: Path) -> Path:
 
 
 @pytest.mark.slow
+def test_rehearsal_on_the_calibrated_mock_passes_robust_and_separates_pid(tmp_path: Path) -> None:
+    """Issue 11's goal, in lockstep: ``--target mock --target-kind sitl`` flies the personality's own SITL-like
+    mock (PX4 SIH's airframe, the EKF-like estimate) under the sitl criteria. Every applicable scenario passes for
+    robust, and pid fails the figure-eight by at least 3x on the tracking RMS."""
+    out = tmp_path / "rehearsal"
+    code = main(["hil", "run", "takeoff-hover", "figure8", "--target", "mock", "--target-kind", "sitl",
+                 "--controller", "robust", "--controller", "pid", "--jobs", "2", "--no-record", "--no-plots",
+                 "--out", str(out)])
+    res = json.loads((out / "results.json").read_text())
+    by = {(r["scenario"], r["controller"]): r for r in res["results"]}
+    for scenario in ("takeoff-hover", "figure8"):
+        r = by[(scenario, "robust")]
+        assert r["status"] == "passed", (scenario, r.get("failures"))
+        m = r["metrics"]
+        assert m["mission_rate_effort_rms_rad_s"] <= (0.4 if scenario == "takeoff-hover" else 0.6)
+        assert m["rate_saturation_fraction"] <= 0.005
+    assert by[("takeoff-hover", "robust")]["metrics"]["hover_rms_error_worst_m"] <= 0.10
+    robust_rms = by[("figure8", "robust")]["metrics"]["tracking_rms_error_steady_m"]
+    pid_rms = by[("figure8", "pid")]["metrics"]["tracking_rms_error_steady_m"]
+    assert robust_rms <= 0.12 and pid_rms >= 3 * robust_rms, (robust_rms, pid_rms)
+    assert by[("figure8", "pid")]["status"] == "failed" and code == 1
+
+
+@pytest.mark.slow
 def test_real_time_flights_over_udp_against_sitl_mock(tmp_path: Path) -> None:
     """`sitl-mock --speedup 1` (PX4 and ArduPilot personalities, each its own process on UDP) and `offboard hil
     run --target udpin:…` in real time, both at once: each flight passes the sitl criteria, is labelled with the
@@ -351,11 +375,12 @@ def test_real_time_flights_over_udp_against_sitl_mock(tmp_path: Path) -> None:
         for pers in ("px4", "ardupilot"):
             p_vehicle, p_daemon = free_port(), free_port()
             quick_ekf = ["--set", "ardupilot.ekf_ready_s=1"] if pers == "ardupilot" else []
-            # The HIL suite's mock (the paper's quadrotor, exact state): on the personalities' default SITL
-            # airframes with the calibrated estimate the law is not calm yet (issue 11 item 2) and fails
-            # the sitl criteria — this test is about the harness in real time, not about the law.
+            # Each personality's default mock: its real SITL's airframe and calibrated estimate — except
+            # ArduPilot's airframe, which flies the law unstably where the real ArduCopter SITL does not (being
+            # fixed): ArduPilot flies quad-x here, with ArduPilot's own (mm-level) estimate.
+            airframe = ["--vehicle", "quad-x"] if pers == "ardupilot" else []
             procs.append(subprocess.Popen(
-                [str(BIN / "sitl-mock"), "--personality", pers, "--vehicle", "quad-x", "--set", "estimator.model=ideal",
+                [str(BIN / "sitl-mock"), "--personality", pers, *airframe,
                  "--speedup", "1", "--udp-listen",
                  f"127.0.0.1:{p_vehicle}", "--udp-send", f"127.0.0.1:{p_daemon}", *quick_ekf],
                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))

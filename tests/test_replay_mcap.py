@@ -68,8 +68,10 @@ def test_same_config_reproduces_every_setpoint_bit_for_bit(flight, tmp_path):
 def test_changed_gain_changes_the_setpoints_and_writes_them_beside(flight, tmp_path):
     path, n = flight
     out = tmp_path / "gain" / "replay.mcap"
+    recorded_c = load_daemon_settings().controller.gains.x.c  # the synthetic flight flew the defaults
+    assert recorded_c != 2.0
     r = run_replay(path, out=out, sets=["controller.gains.x.c=2.0"])
-    assert r["config_changes"] == {"controller.gains.x.c": [1.0, 2.0]}
+    assert r["config_changes"] == {"controller.gains.x.c": [recorded_c, 2.0]}
     assert r["max_abs_setpoint_diff"] > 1e-3
     assert r["compared_setpoints"] == n.stepped
     rec = McapRecording(out)

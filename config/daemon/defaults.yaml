@@ -27,23 +27,30 @@ daemon:
     key_env: null                # NAME of an environment variable holding it as 64 hex chars
     link_id: 0                   # link id in outgoing signatures
     require: false               # drop unsigned / badly signed frames (RADIO_STATUS excepted)
+tuning: null                     # a tuning profile over these defaults: config/controllers/tuning/NAME.yaml or a file
+                                 #   (exact-telemetry: the bundled mock reporting its truth; offboard demo picks it)
 controller:
-  # Rate-output mode: only stage 1 of the attitude backstepping is used (alpha = phi_d_dot - c e),
-  # so c on roll/pitch/yaw is the attitude P gain of the cascade; PX4's MC_ROLL_P is 6.5, MC_YAW_P 2.8.
-  # The other changes from the paper-plant defaults make the cascade robust to 30-40 ms of link
-  # latency (docs/control-law.md, "Rate-output mode"): with dead_zone 0.01 delta_hat sits at delta_max, so
-  # delta_max/boundary_width is a fixed extra gain; on z (2/0.05 = 40 /s) it left 8 deg of phase
-  # margin and went unstable with 30 ms of latency, so z has no switching term (gamma 0); x, y get
-  # a 1 m/s boundary layer (2 /s) and a faster observer (a = 30, consistent with the plant since it
-  # is fed the measured attitude); the command filter at 40 rad/s costs the x loop less phase.
+  # Tuned for real autopilots: PX4 SIH and ArduCopter SITL flown closed loop (docs/control-law.md,
+  # "A law that stays calm on a real estimate"). Rate-output mode uses only stage 1 of the attitude
+  # backstepping (alpha = phi_d_dot - c e), so c on roll/pitch/yaw is the attitude P gain: 4.0 and 2.8,
+  # PX4's MC_ROLL_P / MC_YAW_P as the real SITL logs them. PX4's rate loop answers a body-rate setpoint
+  # with about 60 ms of lag plus 44 ms of delay (SIH), so the x, y position loop must cross over near
+  # 2.5 rad/s to keep 45+ deg of phase margin: c = k = h = 0.5 with a 2 m/s boundary layer
+  # (delta_max/boundary = 1 1/s) gives K_p = 2.75 1/s^2, K_d = 2.0 1/s. The x, y observer is slow (a = 2):
+  # it differentiates the estimated velocity, whose jitter a fast observer turns into rate commands. The
+  # figure-eight is then tracked by feed-forward, with the vehicle's linear drag in the model (learnt in
+  # flight, `drag`), and the velocity made consistent with the estimated position (`velocity_filter`).
+  # z keeps no switching term (gamma 0); the observer does the disturbance rejection.
   gains:
-    x:     {boundary_width: 1.0, a: 30.0}
-    y:     {boundary_width: 1.0, a: 30.0}
+    x:     {c: 0.5, k: 0.5, h: 0.5, boundary_width: 2.0, a: 2.0}
+    y:     {c: 0.5, k: 0.5, h: 0.5, boundary_width: 2.0, a: 2.0}
     z:     {gamma: 0.0}
-    roll:  {c: 6.5}
-    pitch: {c: 6.5}
+    roll:  {c: 4.0}
+    pitch: {c: 4.0}
     yaw:   {c: 2.8}
   command_filter: {omega_n_rad_s: 40.0}
+  velocity_filter: {enabled: true, omega_rad_s: 2.0}
+  drag: {enabled: true}
   # The mock (and PX4 with THR_MDL_FAC = 0) passes normalized thrust to rotors whose thrust goes as
   # omega^2: the curve map keeps the z loop's gain at its design value (the linear `hover` map was
   # 1.5x off at hover on quad-x). The z observer is fed the thrust the rotors deliver after the

@@ -80,7 +80,7 @@ estimator:                       # EKF2 on SIH, fitted to ../shared/sitl/px4-sih
   delay_s: 0.0                   # best-fit lag estimate vs truth |lag| < 20 ms (EKF2's output predictor)
   position_ned_m:                # measured std 0.07-0.08 / 0.23-0.30 / 0.23-0.29 m; 1/e 2.1-2.4 / 4.4-4.7 / 3.3-4.6 s
     mean: [0.12, -0.11, 0.0]     # north +0.13/+0.12, east -0.12/-0.06 in both hovers and the figure-eight; down varies
-    sigma: [0.08, 0.35, 0.34]
+    sigma: [0.10, 0.35, 0.34]
     tau_s: [3.0, 10.0, 10.0]
     smooth_s: [0.45, 0.5, 0.8]   # the estimate's 2nd differences at 8 ms: 0.12 / 0.27 / 0.16 mm (a smooth output)
   velocity_ned_m_s:              # measured std 0.09-0.10 / 0.31-0.39 / 0.13-0.15 m/s; increments 0.003 / 0.009 / 0.007 m/s;

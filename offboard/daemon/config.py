@@ -15,6 +15,7 @@ from offboard.vehicle import vehicle_file
 
 Vec3 = tuple[float, float, float]
 DAEMON_DEFAULTS = CONFIG_DIR / "daemon" / "defaults.yaml"
+TUNING_DIR = CONFIG_DIR / "controllers" / "tuning"
 
 
 @dataclass(frozen=True)
@@ -60,6 +61,17 @@ class DaemonSettings:
     vehicle: str
     daemon: DaemonConfig
     controller: ControllerConfig
+    #: A tuning profile layered over the defaults (``config/controllers/tuning/NAME.yaml`` or a file);
+    #: None: the defaults, which are tuned for real autopilots (see :func:`tuning_file`).
+    tuning: str | None = None
+
+
+def tuning_file(name: str) -> Path:
+    """``config/controllers/tuning/NAME.yaml``, or *name* itself when it is a path to a file."""
+    p = Path(name)
+    if p.suffix in (".yaml", ".yml") or p.parent != Path("."):
+        return p
+    return TUNING_DIR / f"{name}.yaml"
 
 
 def load_daemon_settings(config: str | Path | None = None, sets: list[str] | tuple[str, ...] = (),
@@ -74,11 +86,21 @@ def load_daemon_settings(config: str | Path | None = None, sets: list[str] | tup
     vehicle = raw.get("vehicle")
     if not isinstance(vehicle, str):
         raise ConfigError(f"{raw.source_of('vehicle')}: vehicle: expected a vehicle name or file")
+    tuning = raw.get("tuning")
+    if tuning is not None and not isinstance(tuning, str):
+        raise ConfigError(f"{raw.source_of('tuning')}: tuning: expected a tuning profile name or file, got {tuning!r}")
     layers = Layers()
     controller_layers(layers, variant)
     vfile = vehicle_file(vehicle)
     layers.add(read_yaml(vfile), str(vfile), ("controller", "model"))
     layers.add_file(DAEMON_DEFAULTS)
+    if tuning is not None:
+        tfile = tuning_file(tuning)
+        if not tfile.is_file():
+            known = sorted(p.stem for p in TUNING_DIR.glob("*.yaml"))
+            raise ConfigError(f"{raw.source_of('tuning')}: tuning: no tuning profile {tuning!r} ({tfile}); "
+                              f"known: {known}")
+        layers.add_file(tfile)
     if config is not None:
         layers.add(own, str(config))
     for mapping, source in overrides:

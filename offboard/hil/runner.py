@@ -43,6 +43,7 @@ from offboard.daemon.daemon import DaemonResult
 from offboard.daemon.mission import Figure8, Hover, Mission, mission_to_json
 from offboard.hil.scenario import (
     MOCK_ONLY_METRICS,
+    MOCK_SETUP_KEYS,
     HilScenario,
     check_configuration,
     for_target,
@@ -212,7 +213,12 @@ async def _fly_mock(sc: HilScenario, job: Job, personality: str) -> tuple[dict[s
         daemon.event(f"hil: simulated-time limit {job.max_sim_time_s:g} s reached; stopping")
         daemon.stop_request.set()
 
-    mock_layers = [(sc.mock, sc.path)]
+    mock = sc.mock
+    if job.target_kind != "mock":
+        # A rehearsal for a real target: the mock flies the personality's own SITL-like airframe and
+        # estimate, not the one the scenario picks for its mock kind (those keys inject nothing).
+        mock = {k: v for k, v in mock.items() if k not in MOCK_SETUP_KEYS}
+    mock_layers = [(mock, sc.path)]
     if job.mock_overrides:
         mock_layers.append((job.mock_overrides, job.overrides_source))
     run = await fly_mock(personality, sc.mission, mock_overrides=mock_layers,

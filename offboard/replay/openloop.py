@@ -128,10 +128,11 @@ class OpenLoop:
         self._t_prev = t_s
         assert self._hold is not None
         ref = target if target is not None else self._hold
-        if self.vfilter is not None:
-            st = replace(st, vel_enu_m_s=self.vfilter.update(t_s, st.pos_enu_m, st.vel_enu_m_s))
+        # The law sees the velocity made consistent with the position; the recording keeps the log's.
+        law_st = st if self.vfilter is None else replace(
+            st, vel_enu_m_s=self.vfilter.update(t_s, st.pos_enu_m, st.vel_enu_m_s))
         try:
-            out = self.ctrl.step(t_s, st, ref)
+            out = self.ctrl.step(t_s, law_st, ref)
             sp = rate_setpoint(out, self.max_rates)
         except NonFiniteInputError as exc:
             s.skipped[f"controller rejected input: {str(exc).split(' is ')[0]}"] += 1
