@@ -3,7 +3,10 @@
 ``python -m offboard.bench.daemon [--rates 100 250 500] [--flood-fps 10000] [--profile] [--out DIR]``.
 For each loop rate the mock runs as a separate process (``sitl-mock --speedup 1``, so the daemon's
 CPU time is its own), the daemon flies ``config/missions/hover-3m.yaml`` on the wall clock (not
-lockstep), with ATTITUDE and LOCAL_POSITION_NED requested at the loop rate.
+lockstep), with ATTITUDE and LOCAL_POSITION_NED requested at the loop rate. The mock reports its
+exact state (``estimator.model=ideal``), so every message carries a new sample: the benchmark
+measures the daemon's loop, not the publication rate of an estimator (PX4 SIH's 125 Hz estimate
+would leave every other tick of a 250 Hz loop without a new sample — a watchdog step by design).
 
 * **latency**: per setpoint sent (``flying`` phase), the age of the newest telemetry it used: from
   that telemetry's receipt (its arrival in the event loop) to the send (the daemon's ``loop``
@@ -96,7 +99,7 @@ async def measure(rate_hz: float = 250.0, flood_fps: float = 0.0, hold_s: float 
     p_vehicle, p_daemon = free_port(), free_port()
     mock = await asyncio.create_subprocess_exec(
         str(Path(sys.executable).parent / "sitl-mock"), "--udp-listen", f"127.0.0.1:{p_vehicle}", "--udp-send",
-        f"127.0.0.1:{p_daemon}", "--speedup", "1", stdout=asyncio.subprocess.DEVNULL,
+        f"127.0.0.1:{p_daemon}", "--speedup", "1", "--set", "estimator.model=ideal", stdout=asyncio.subprocess.DEVNULL,
         stderr=asyncio.subprocess.DEVNULL)
     flooder = await _start_flooder(p_daemon, flood_fps) if flood_fps > 0 else None
     flood: dict[str, Any] | None = None
