@@ -64,6 +64,25 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return main_demo(args.personality, args.scenario, args.sets, out, figures=not args.no_plots)
 
 
+def _cmd_fidelity(args: argparse.Namespace) -> int:
+    from offboard.fidelity import SEEDS, closed_loop_rows
+    from sitl_mock.cli import DEFAULT_RECORDINGS
+    from sitl_mock.fidelity import evaluate, report
+
+    recordings = args.recordings or DEFAULT_RECORDINGS
+    if not recordings.is_dir():
+        print(f"offboard fidelity: no recordings folder {recordings}", file=sys.stderr)
+        return 2
+    notes: list[str] = []
+    try:
+        table = evaluate(recordings, notes)
+        closed_loop_rows(recordings, table, notes, seeds=tuple(args.seeds or SEEDS))
+    except (FileNotFoundError, ValueError) as exc:
+        print(f"offboard fidelity: {exc}", file=sys.stderr)
+        return 2
+    return report(table, notes, "offboard fidelity")
+
+
 def _cmd_bench(args: argparse.Namespace) -> int:
     from offboard.bench.cli import DEFAULT_OUT, run_bench
 
@@ -196,6 +215,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="DIR", help="output folder (default: runs/demo-<time>)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     p.set_defaults(func=_cmd_demo)
+
+    p = sub.add_parser("fidelity", help="the mock against real SITL recordings: sitl-mock fidelity's open-loop rows "
+                                        "plus the closed loop (the recorded law and mission flown against the mock)")
+    p.add_argument("--recordings", type=Path, metavar="DIR",
+                   help="folder with px4-sih-*.mcap (+ .ulg), ardupilot-*.mcap (+ .BIN) (default: ../shared/sitl)")
+    p.add_argument("--seeds", type=int, nargs="+", metavar="N",
+                   help="estimator seeds of the mock's closed-loop flights (default: offboard.fidelity.SEEDS, 1 2)")
+    p.set_defaults(func=_cmd_fidelity)
 
     p = sub.add_parser("bench", help="measure the law, the mock, the daemon (real time, under a junk flood) and "
                                       "replay; write bench.json")

@@ -73,7 +73,8 @@ STREAM_GROUPS: dict[int, tuple[str, ...]] = {
     mavlink.MAV_DATA_STREAM_EXTRA3: ("SYSTEM_TIME", "BATTERY_STATUS"),
 }
 #: Parameter types (ParametersG2 / Parameters.cpp): GUID_OPTIONS AP_Int32, DISARM_DELAY AP_Int8.
-_PARAM_TYPES = {"GUID_OPTIONS": mavlink.MAV_PARAM_TYPE_INT32, "DISARM_DELAY": mavlink.MAV_PARAM_TYPE_INT8}
+_PARAM_TYPES = {"GUID_OPTIONS": mavlink.MAV_PARAM_TYPE_INT32, "DISARM_DELAY": mavlink.MAV_PARAM_TYPE_INT8,
+                "ATC_ANGLE_BOOST": mavlink.MAV_PARAM_TYPE_INT8}
 _NEEDS_EKF = frozenset({mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
                         mavlink.MAVLINK_MSG_ID_HOME_POSITION})
 
@@ -129,6 +130,9 @@ class ArduPilot(Autopilot):
         self._z_target = 0.0
         self._takeoff_alt_m = acfg.default_takeoff_alt_m
         self._landed_us = 0
+        #: Arming time, µs, and AP_Motors' spool state: 0 ground idle … 1 THROTTLE_UNLIMITED (see _fly_angle).
+        self._arm_us = 0
+        self._spool = 0.0
         self.enter_task("idle", 0)
 
     # ------------------------------------------------------------------ state reporting
@@ -371,6 +375,7 @@ class ArduPilot(Autopilot):
                     self.statustext("Arm: Mode not armable", mavlink.MAV_SEVERITY_CRITICAL)
                     return R.MAV_RESULT_FAILED
             self.set_armed(True, "mavlink")
+            self._arm_us, self._spool = self.veh.t_us, 0.0
             self._landed_us = 0
             self._was_landed = self.phys.landed
             self._enter_mode()
@@ -440,17 +445,41 @@ class ArduPilot(Autopilot):
         return cmd
 
     def _fly_angle(self, t_us: int) -> Command:
-        """``ModeGuided::angle_control_run``: user rates/attitude, thrust or climb rate."""
+        """``ModeGuided::angle_control_run``: user rates/attitude, thrust or climb rate.
+
+        On the ground (``land_complete``) a positive demand first spools the motors up: no output
+        for ARMING_DELAY_SEC after arming (``Copter::motors_output``: the motor interlock), then
+        MOT_SPOOL_TIME of ``zero_throttle_and_relax_ac`` while AP_Motors spools to THROTTLE_UNLIMITED;
+        a non-positive demand spools them down (``make_safe_ground_handling``). Thrust (GUID_OPTIONS 8)
+        goes through ``set_throttle_out(thrust, apply_angle_boost=true)``: with ATC_ANGLE_BOOST it is
+        divided by the cosine of the tilt (``get_throttle_boosted``).
+        """
         phys = self.phys
         value = self._angle_value
-        if phys.landed and value <= 0.0:
-            return IDLE  # stays on the ground unless the demand is positive
+        nav = self.nav
+        if phys.landed:
+            dt = self.veh.dt_us * 1e-6
+            spool_s = float(self.param("MOT_SPOOL_TIME"))
+            step = dt / spool_s if spool_s > 0.0 else 1.0
+            if value <= 0.0:
+                self._spool = max(0.0, self._spool - step)
+                return IDLE  # stays on the ground unless the demand is positive
+            if t_us - self._arm_us < round(self.acfg.arming_delay_s * 1e6) or self._spool < 1.0:
+                if t_us - self._arm_us >= round(self.acfg.arming_delay_s * 1e6):
+                    self._spool = min(1.0, self._spool + step)
+                self._rate_input.reset(nav.q_ned_frd, nav.omega_frd_rad_s)  # relax the attitude controller
+                return IDLE
         if self._angle_q is None:
             rates = self._body_rate_control(self._angle_rates)
         else:
-            rates = self.guidance.attitude_rates(self.nav.q_ned_frd, self._angle_q, self._angle_rates)
+            rates = self.guidance.attitude_rates(nav.q_ned_frd, self._angle_q, self._angle_rates)
         if self._angle_use_thrust:
-            return max(0.0, value), rates
+            thrust = max(0.0, value)
+            if int(self.param("ATC_ANGLE_BOOST")):
+                _, qx, qy, _ = nav.q_ned_frd
+                cos_tilt = 1.0 - 2.0 * (qx * qx + qy * qy)  # cos of the thrust axis' tilt = cos roll cos pitch
+                thrust *= min(max(10.0 * cos_tilt, 0.0), 1.0) / min(max(cos_tilt, 0.1), 1.0)
+            return thrust, rates
         climb_down = -value
         self._z_target += climb_down * self.veh.dt_us * 1e-6
         self._z_target = min(self._z_target, 0.0)

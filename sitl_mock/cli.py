@@ -159,10 +159,11 @@ DEFAULT_RECORDINGS = Path(__file__).resolve().parents[1] / ".." / "shared" / "si
 
 def fidelity_main(argv: Sequence[str]) -> int:
     """``sitl-mock fidelity``: the mock against the real SITL recordings, as a table."""
-    from sitl_mock.fidelity import evaluate
+    from sitl_mock.fidelity import evaluate, report
 
     ap = argparse.ArgumentParser(prog="sitl-mock fidelity",
-                                 description="Compare the mock with recordings of real PX4 / ArduPilot SITL flights.")
+                                 description="Compare the mock with recordings of real PX4 / ArduPilot SITL flights "
+                                             "(open loop; `offboard fidelity` adds the closed-loop rows).")
     ap.add_argument("--recordings", type=Path, default=DEFAULT_RECORDINGS, metavar="DIR",
                     help="folder with px4-sih-*.mcap (+ .ulg) and ardupilot-*.mcap (default: ../shared/sitl)")
     args = ap.parse_args(list(argv))
@@ -175,19 +176,8 @@ def fidelity_main(argv: Sequence[str]) -> int:
     except FileNotFoundError as exc:
         print(f"sitl-mock fidelity: {exc}", file=sys.stderr)
         return 2
-    print(table.format())
-    for note in notes:
-        print(f"note: {note}")
-    for row in table.rows:
-        if row.known is not None:
-            print(f"{'known' if not row.within else 'FIXED (remove from KNOWN_DEVIATIONS)'}: {row.recording} "
-                  f"{row.observable}: {row.known}")
-    within = sum(r.within for r in table.rows)
-    known = sum(r.known is not None and not r.within for r in table.rows)
-    failed = sum(not r.passed for r in table.rows)
-    print(f"sitl-mock fidelity: {within}/{len(table.rows)} rows within tolerance, {known} known deviations, "
-          f"{failed} failed (why each tolerance: docs/mock-fidelity.md)")
-    return 0 if failed == 0 else 1
+    notes.append("closed-loop rows (the daemon's law flying the mock against the recordings): offboard fidelity")
+    return report(table, notes, "sitl-mock fidelity")
 
 
 def main(argv: Sequence[str] | None = None) -> int:

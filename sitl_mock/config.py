@@ -238,6 +238,10 @@ class ArduPilotParams:
     ATC_ACCEL_R_MAX: float = field(metadata=bounds(ge=0))
     ATC_ACCEL_P_MAX: float = field(metadata=bounds(ge=0))
     ATC_ACCEL_Y_MAX: float = field(metadata=bounds(ge=0))
+    #: s, AP_Motors' spool-up from ground idle to full range (and back), MOT_SPOOL_TIME.
+    MOT_SPOOL_TIME: float = field(metadata=bounds(ge=0))
+    #: int8 0/1: the offboard thrust (GUID_OPTIONS 8) is divided by the tilt's cosine (``get_throttle_boosted``).
+    ATC_ANGLE_BOOST: int = field(metadata=bounds(ge=0, le=1))
 
 
 @dataclass(frozen=True, slots=True)
@@ -248,6 +252,8 @@ class ArduPilotConfig:
     ekf_ready_s: float = field(metadata=bounds(ge=0))
     #: Observed: the NAV_TAKEOFF climb starts this long after the ACK (motor spool-up), s.
     takeoff_spool_s: float = field(metadata=bounds(ge=0))
+    #: ArduCopter's ARMING_DELAY_SEC (config.h, not a parameter): no motor output this long after arming, s.
+    arming_delay_s: float = field(metadata=bounds(ge=0))
     #: Default NAV_TAKEOFF altitude when param7 is 0 or not finite, m.
     default_takeoff_alt_m: float = field(metadata=bounds(gt=0))
     flight_sw_version: tuple[int, int, int]

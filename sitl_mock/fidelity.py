@@ -42,7 +42,7 @@ import base64
 import itertools
 import math
 import struct
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -314,8 +314,9 @@ class Table:
     rows: list[Row] = field(default_factory=list)
 
     def add(self, recording: str, observable: str, real: float | str, mock: float | str, tolerance: str,
-            passed: bool) -> None:
-        known = KNOWN_DEVIATIONS.get((recording, observable))
+            passed: bool, known_deviations: Mapping[tuple[str, str], str] | None = None) -> None:
+        """One row; *known_deviations* (default :data:`KNOWN_DEVIATIONS`) says which rows are known to be out."""
+        known = (KNOWN_DEVIATIONS if known_deviations is None else known_deviations).get((recording, observable))
         self.rows.append(Row(recording, observable, real, mock, tolerance, bool(passed), known))
 
     @property
@@ -331,6 +332,23 @@ class Table:
         lines = ["  ".join(c.ljust(w) for c, w in zip(row, widths)).rstrip() for row in [head, *body]]
         lines.insert(1, "  ".join("-" * w for w in widths))
         return "\n".join(lines)
+
+
+def report(table: Table, notes: Sequence[str], prog: str) -> int:
+    """Print *table*, the *notes* and the known deviations; the exit code: 0 when every row passed, else 1."""
+    print(table.format())
+    for note in notes:
+        print(f"note: {note}")
+    for row in table.rows:
+        if row.known is not None:
+            print(f"{'known' if not row.within else 'FIXED (remove from KNOWN_DEVIATIONS)'}: {row.recording} "
+                  f"{row.observable}: {row.known}")
+    within = sum(r.within for r in table.rows)
+    known = sum(r.known is not None and not r.within for r in table.rows)
+    failed = sum(not r.passed for r in table.rows)
+    print(f"{prog}: {within}/{len(table.rows)} rows within tolerance, {known} known deviations, "
+          f"{failed} failed (why each tolerance: docs/mock-fidelity.md)")
+    return 0 if failed == 0 else 1
 
 
 def within_abs(real: float, mock: float, tol: float) -> bool:

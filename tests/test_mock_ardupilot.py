@@ -131,7 +131,7 @@ async def test_thrust_semantics_with_guid_options_8() -> None:
     try:
         await guided_armed(veh, gcs)
         await gcs.start_stream(veh.clock, 0.05, (0.0, 0.0, 0.0), 0.6)
-        await veh.clock.sleep(1.0)
+        await veh.clock.sleep(3.5)  # ARMING_DELAY_SEC 2 s + MOT_SPOOL_TIME 0.5 s on the ground, then 1 s of climb
         # Thrust 0.6 on the quad-x curve: T = 58.86·(2/3·0.36 + 1/3·0.6) = 25.90 N vs 19.62 N weight,
         # less body-z drag 0.5 N/(m/s): no altitude loop in the autopilot, thrust goes straight through.
         vz = veh.truth.vel_ned_m_s[2]
@@ -147,7 +147,7 @@ async def test_guid_timeout_keeps_last_setpoint_then_levels_and_holds() -> None:
     try:
         await guided_armed(veh, gcs)
         await gcs.start_stream(veh.clock, 0.05, (0.0, 0.0, 0.0), 0.6)
-        await veh.clock.sleep(1.0)
+        await veh.clock.sleep(3.5)  # 2.5 s on the ground (arming delay, spool-up), then 1 s of climb
         gcs.stream_thrust = 0.45  # below hover: sinking after the climb
         await veh.clock.sleep(0.5)
         await gcs.stop_stream()

@@ -35,8 +35,12 @@ ardupilot:
     ATC_ACCEL_R_MAX: 110000.0    # cdeg/s^2, rate-target acceleration limits (ArduCopter defaults, as logged)
     ATC_ACCEL_P_MAX: 110000.0
     ATC_ACCEL_Y_MAX: 27000.0
+    MOT_SPOOL_TIME: 0.5          # s, as logged
+    ATC_ANGLE_BOOST: 1           # as logged: GUIDED's thrust is tilt-compensated (set_throttle_out, angle boost)
   ekf_ready_s: 5.0               # real SITL: 20-40 s; short so tests are quick
   takeoff_spool_s: 3.0           # observed: the climb starts ~3 s after the NAV_TAKEOFF ACK
+  arming_delay_s: 2.0            # ArduCopter config.h ARMING_DELAY_SEC: the motors stay off 2 s after arming; with
+                                 #   MOT_SPOOL_TIME the recorded GUIDED take-offs leave the ground 2.5-2.6 s after arming
   default_takeoff_alt_m: 2.5
   flight_sw_version: [4, 7, 0]
 position_control:                # ArduCopter AC_PosControl / AC_AttitudeControl defaults flown by the mock's PX4-structured
