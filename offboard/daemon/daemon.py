@@ -794,7 +794,12 @@ class OffboardDaemon:
         self._streaming = False
         self.event(f"hand-over to {wanted} {'confirmed' if ok else 'NOT confirmed'}")
         if ok and wanted == modes.land:
-            await self._until(lambda: not self.assembler.armed, self.cfg.landing_timeout_s)
+            # The disarm is awaited: one HEARTBEAT shows it (PX4 also returns to the mode chosen last).
+            self.assembler.expected = (None, False)
+            try:
+                await self._until(lambda: not self.assembler.armed, self.cfg.landing_timeout_s)
+            finally:
+                self.assembler.expected = None
             self.event("landed and disarmed" if not self.assembler.armed else "landing timed out")
         self.phase = "done"
         if not ok:

@@ -11,7 +11,8 @@ Sources, all NED/FRD on the wire, converted to the law's ENU/FLU in :mod:`offboa
 A HEARTBEAT carries no time, so a late copy of an old one (from before offboard control: the old
 mode, disarmed) cannot be told by its stamp: a change of mode or arming is taken only when two
 HEARTBEATs in a row show it, or at once when it is the one the caller is waiting for
-(:attr:`StateAssembler.expected`, set while a requested mode change is confirmed); a single
+(:attr:`StateAssembler.expected`, set while a requested mode change or the disarm after a landing is
+awaited; a mode of None there means any mode); a single
 disagreeing HEARTBEAT is counted in ``stats.heartbeats_unconfirmed`` and otherwise ignored.
 
 A message with a non-finite field is dropped and counted, never half-used. A sample is used only
@@ -130,7 +131,7 @@ class StateAssembler:
         self._boot_epoch_s: float | None = None  # the current base's boot instant (Unix), from SYSTEM_TIME
         self._off_base_system_time: tuple[float, float | None] | None = None  # the newest one off it
         #: (mode name, armed) the caller waits for: a HEARTBEAT showing it is taken at once.
-        self.expected: tuple[str, bool] | None = None
+        self.expected: tuple[str | None, bool] | None = None
         self._hb_unconfirmed: tuple[int, bool] | None = None  # a change one HEARTBEAT showed
         self.stats = AssemblerStats()
         self.attitude = Sample()
@@ -330,7 +331,8 @@ class StateAssembler:
         name = mode_name(self.kind, custom)
         state = (custom, armed)
         if (self.custom_mode is None or state == (self.custom_mode, self.armed) or state == self._hb_unconfirmed
-                or self.expected == (name, armed)):
+                or (self.expected is not None and self.expected[1] == armed
+                    and self.expected[0] in (None, name))):
             self.custom_mode, self.mode, self.armed = custom, name, armed
             self._hb_unconfirmed = None
         else:  # one HEARTBEAT shows a change: the next must agree (a late copy of an old one would not)

@@ -89,6 +89,7 @@ def _final_vehicle_state(rec: McapRecording, kind: str, target: int | None) -> t
     HEARTBEAT in ``/mavlink/in`` (the daemon's ``DaemonResult.landed`` / ``disarmed``)."""
     codec = MavCodec(255, 190)
     asm = StateAssembler(kind="ardupilot" if kind == "ardupilot" else "px4")
+    asm.expected = (None, False)  # the end of a flight: the disarm the daemon was waiting for
     for m in rec.messages(("/mavlink/in",)):
         try:
             raw = base64.b64decode(m.data["data"], validate=True)
