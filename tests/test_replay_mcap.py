@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import tempfile
+from pathlib import Path
 
 import pytest
 from mcap_checks import validate_recording
@@ -118,3 +120,32 @@ def test_bad_set_on_a_recording_is_exit_2(flight, tmp_path, capsys):
     path, _ = flight
     assert main(["replay", str(path), "--out", str(tmp_path / "o.mcap"), "--set", "controller.gains.x.cc=1"]) == 2
     assert "unknown key 'cc'" in capsys.readouterr().err
+
+
+def test_a_real_sitl_recording_of_the_old_defaults_is_the_exact_telemetry_tuning() -> None:
+    """The robust hover flown against real PX4 SIH with the defaults of its day: replayed with the
+    exact-telemetry profile every setpoint is reproduced exactly (the profile *is* those defaults), and
+    with today's defaults (`--config config/daemon/defaults.yaml`, a partial newer section) it loads
+    and commands calmer rates open loop (1.27 → about 0.6 rad/s RMS on the recorded states)."""
+    import numpy as np
+
+    from offboard.recording.series import recording_series
+    from offboard.scenario import CONFIG_DIR
+
+    path = Path(__file__).resolve().parents[2] / "shared" / "sitl" / "px4-sih-hover-2p5-30-robust.mcap"
+    if not path.exists():
+        pytest.skip(f"{path} not present (../shared/sitl is optional)")
+    out = Path(tempfile.mkdtemp()) / "exact.mcap"
+    r = run_replay(path, out=out, sets=["tuning=exact-telemetry"])
+    assert r["config_changes"] == {"tuning": [None, "exact-telemetry"]}
+    assert r["max_abs_setpoint_diff"] == 0.0 and r["compared_setpoints"] > 3900
+
+    def effort(p: Path) -> float:
+        s, _ = recording_series(p)
+        m = np.isfinite(s["p_rad_s"])
+        return float(np.sqrt(np.mean(s["p_rad_s"][m] ** 2 + s["q_rad_s"][m] ** 2 + s["r_rad_s"][m] ** 2)))
+
+    today = Path(tempfile.mkdtemp()) / "today.mcap"
+    r2 = run_replay(path, out=today, config=CONFIG_DIR / "daemon" / "defaults.yaml")
+    assert r2["max_abs_setpoint_diff"] > 0.1
+    assert effort(path) > 1.2 and effort(today) < 0.7

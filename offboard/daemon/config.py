@@ -79,6 +79,17 @@ def tuning_file(name: str) -> Path:
     return TUNING_DIR / f"{name}.yaml"
 
 
+def tuning_profile_file(tuning: Any, source: str) -> Path:
+    """The file of tuning profile *tuning* (named in *source*); ConfigError when there is none."""
+    if not isinstance(tuning, str):
+        raise ConfigError(f"{source}: tuning: expected a tuning profile name or file, got {tuning!r}")
+    tfile = tuning_file(tuning)
+    if not tfile.is_file():
+        known = sorted(p.stem for p in TUNING_DIR.glob("*.yaml"))
+        raise ConfigError(f"{source}: tuning: no tuning profile {tuning!r} ({tfile}); known: {known}")
+    return tfile
+
+
 def load_daemon_settings(config: str | Path | None = None, sets: list[str] | tuple[str, ...] = (),
                          overrides: Sequence[tuple[Mapping[str, Any], str]] = ()) -> DaemonSettings:
     """Defaults, then *config* (a file), then *overrides* ((mapping, source) pairs), then *sets*."""
@@ -92,20 +103,13 @@ def load_daemon_settings(config: str | Path | None = None, sets: list[str] | tup
     if not isinstance(vehicle, str):
         raise ConfigError(f"{raw.source_of('vehicle')}: vehicle: expected a vehicle name or file")
     tuning = raw.get("tuning")
-    if tuning is not None and not isinstance(tuning, str):
-        raise ConfigError(f"{raw.source_of('tuning')}: tuning: expected a tuning profile name or file, got {tuning!r}")
     layers = Layers()
     controller_layers(layers, variant)
     vfile = vehicle_file(vehicle)
     layers.add(read_yaml(vfile), str(vfile), ("controller", "model"))
     layers.add_file(DAEMON_DEFAULTS)
     if tuning is not None:
-        tfile = tuning_file(tuning)
-        if not tfile.is_file():
-            known = sorted(p.stem for p in TUNING_DIR.glob("*.yaml"))
-            raise ConfigError(f"{raw.source_of('tuning')}: tuning: no tuning profile {tuning!r} ({tfile}); "
-                              f"known: {known}")
-        layers.add_file(tfile)
+        layers.add_file(tuning_profile_file(tuning, raw.source_of("tuning")))
     if config is not None:
         layers.add(own, str(config))
     for mapping, source in overrides:

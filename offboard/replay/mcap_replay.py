@@ -49,7 +49,7 @@ from typing import Any
 from offboard.conf import Layers, build, read_yaml, to_plain
 from offboard.control import make_controller, make_velocity_filter
 from offboard.control.types import NonFiniteInputError, VehicleState
-from offboard.daemon.config import DaemonSettings
+from offboard.daemon.config import DaemonSettings, tuning_profile_file
 from offboard.daemon.lawstep import LawInputs, law_inputs
 from offboard.daemon.setpoint import RateSetpoint, UnsafeSetpoint, rate_setpoint
 from offboard.daemon.state import StateAssembler
@@ -57,6 +57,7 @@ from offboard.mavlink.codec import MavCodec
 from offboard.recording import schemas as S
 from offboard.recording.reader import LogError, McapRecording
 from offboard.recording.writer import Recorder, reference_from_dict
+from offboard.scenario import CONFIG_DIR
 
 TOPICS = ("/mavlink/in", "/daemon/tick", "/control/signals", "/setpoint", "/vehicle/state", "/events")
 MAV_COMP_ID_AUTOPILOT1 = 1
@@ -73,6 +74,9 @@ def flatten(d: Any, prefix: str = "") -> dict[str, Any]:
     return {prefix: d}
 
 
+CONTROLLER_DEFAULTS = CONFIG_DIR / "controllers" / "defaults.yaml"
+
+
 def settings_from_recording(rec: McapRecording, config: str | Path | None = None,
                             sets: list[str] | tuple[str, ...] = ()) -> tuple[DaemonSettings, dict[str, Any]]:
     """The recorded settings with *config* and *sets* on top; also the changed keys (old, new)."""
@@ -81,13 +85,26 @@ def settings_from_recording(rec: McapRecording, config: str | Path | None = None
         raise LogError(f"{rec.path}: no config.json attachment: not a recording of the offboard daemon "
                        "(open-loop replay needs a .tlog or .ulg)")
     source = f"{rec.path.name}:config.json"
+    # Keys newer than the recording take the controller defaults' values, which are off for every
+    # feature added since (velocity_filter, drag): the recorded flight replays as it flew, and a
+    # --config / --set may name part of a newer section.
+    base = Layers().add_file(CONTROLLER_DEFAULTS, ("controller",)).add(data, source)
     try:
-        recorded = build(DaemonSettings, data, Layers().add(data, source))
+        recorded = build(DaemonSettings, base.data, base)
     except ValueError as exc:
         raise LogError(f"the recorded configuration does not load in this version: {exc}") from None
-    layers = Layers().add(data, source)
-    if config is not None:
-        layers.add(read_yaml(config), str(config))
+    layers = Layers().add_file(CONTROLLER_DEFAULTS, ("controller",)).add(data, source)
+    own = read_yaml(config) if config is not None else None
+    probe = Layers().add(data, source)
+    if own is not None:
+        probe.add(own, str(config))
+    probe.add_sets(sets)
+    tuning = probe.get("tuning")
+    if tuning is not None and tuning != data.get("tuning"):
+        # A new tuning profile goes over the recorded settings, under --config / --set (as in the daemon).
+        layers.add_file(tuning_profile_file(tuning, probe.source_of("tuning")))
+    if own is not None:
+        layers.add(own, str(config))
     layers.add_sets(sets)
     settings = build(DaemonSettings, layers.data, layers)
     old, new = flatten(to_plain(recorded)), flatten(to_plain(settings))
