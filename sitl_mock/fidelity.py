@@ -624,7 +624,7 @@ def _rate_rows(table: Table, flight: FlightRecord, cfg: MockConfig, notes: list[
             continue
         if flight.autopilot == "ardupilot":
             err = replay_error(meas[:, 0], meas[:, 1 + ax], mock[:, 0], mock[:, 1 + ax], w0 + 0.5, w1)
-            table.add(name, f"rate_replay_error_{axis}", 0.0, err, f"≤ {TOL_REPLAY_ERROR}", err <= TOL_REPLAY_ERROR)
+            table.add(name, f"rate_replay_error_{axis}", "—", err, f"≤ {TOL_REPLAY_ERROR}", err <= TOL_REPLAY_ERROR)
             continue
         real = fit_rate_response(meas[:, 0], meas[:, 1 + ax], sp[:, 0], sp[:, 1 + ax], w0 + 0.5, w1)
         fit = fit_rate_response(mock[:, 0], mock[:, 1 + ax], sp[:, 0], sp[:, 1 + ax], w0 + 0.5, w1)
