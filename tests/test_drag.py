@@ -83,3 +83,61 @@ def test_the_demo_flies_exact_telemetry_tuning_only_on_an_ideal_mock() -> None:
         ({"tuning": "exact-telemetry"}, "the embedded mock reports exact truth (estimator.model: ideal)")]
     assert exact_telemetry_tuning(load_mock_config("px4")) == []
     assert math.isfinite(load_mock_config("px4").estimator.position_rate_hz)
+
+
+def _figure8_tracking_rms(extra: list[str]) -> tuple[float, float]:
+    """Tracking RMS after half a lap (m) and the learnt drag (1/s): the defaults flown on PX4 SIH's airframe
+    with exact telemetry (the calibrated estimate off, so only the model errors are left)."""
+    import asyncio
+
+    import numpy as np
+
+    from offboard.demo import run_demo
+    from offboard.hil.runner import segment_times
+    from offboard.metrics import tracking_segment_metrics
+
+    run = asyncio.run(run_demo("px4", sets=["mission=figure8", "mock.vehicle=px4-sih-quadx",
+                                            "mock.estimator.model=ideal", "mock.disturbance=[]",
+                                            "offboard.tuning=null", *extra]))
+    series = {k: np.asarray(v, dtype=float) for k, v in run.result.record.rows.items()}
+    t_last = float(series["t_s"][series["flying"] > 0.5][-1])
+    (_, t0, t1, _, _), = [s for s in segment_times(run.mission_log, t_last) if s[0] == 1]
+    m = tracking_segment_metrics(series, t0, t1, steady_after_s=run.mission.segments[1].period_s / 2)
+    return m["rms_tracking_error_steady_m"], float(run.result.record.rows.get("drag_1_s", [math.nan])[-1])
+
+
+@pytest.mark.slow
+def test_learnt_drag_carries_the_figure_eight_feed_forward() -> None:
+    """SIH's drag is 1.0 1/s (SIH_KDV / SIH_MASS), which the paper's model (f = 0) leaves to an observer that the
+    defaults keep slow (a = 2): on exact telemetry the defaults track the figure-eight within 4 cm after half a
+    lap (measured 28 mm), and without the drag model more than 4x that (measured 189 mm)."""
+    with_drag, _ = _figure8_tracking_rms([])
+    without, _ = _figure8_tracking_rms(["offboard.controller.drag.enabled=false"])
+    assert with_drag < 0.04, with_drag
+    assert without > 4 * with_drag, (with_drag, without)
+
+
+def test_x_y_take_the_thrust_the_z_observer_says_acts() -> None:
+    """With ``xy_thrust_from_observer`` the x, y channels divide their acceleration by u1/m + d̂_z/cos tilt (the
+    thrust per mass that acts, by the z observer) instead of u1/m: here the z observer says 1.5 m/s² of thrust is
+    missing, so the same reference acceleration asks for u1/m / (u1/m − 1.5) times the tilt."""
+    from offboard.control.ndo_sbc import NdoSbcController
+    from offboard.control.types import Reference, VehicleState
+
+    st = VehicleState(pos_enu_m=(0.0, 0.0, 3.0), vel_enu_m_s=(0.0, 0.0, 0.0), euler_rad=(0.0, 0.0, 0.0),
+                      euler_rate_rad_s=(0.0, 0.0, 0.0))
+    ref = Reference(pos_enu_m=(0.0, 0.0, 3.0), yaw_rad=0.0, acc_enu_m_s2=(1.0, 0.0, 0.0))
+
+    def first_step(on: bool) -> tuple[float, float]:
+        cfg = load_daemon_settings(sets=[f"controller.xy_thrust_from_observer={str(on).lower()}",
+                                         "controller.prefilter.enabled=false"]).controller
+        ctrl = NdoSbcController(cfg, output="rates")
+        ctrl.observers[2].reset(d_hat=-1.5)  # the first step advances no observer: d̂_z stays −1.5
+        out = ctrl.step(0.0, st, ref)
+        assert out.signals.d_hat[2] == -1.5
+        return out.signals.u_xy_cmd[0], out.thrust_n / cfg.model.mass_kg
+
+    ux_off, spec = first_step(False)
+    ux_on, spec_on = first_step(True)
+    assert spec_on == spec  # the z channel is the same either way
+    assert ux_on / ux_off == pytest.approx(spec / (spec - 1.5), rel=1e-9)

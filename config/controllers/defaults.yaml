@@ -35,6 +35,8 @@ drag:                           # rate-output mode: f = -D v in the x, y channel
   gain_s_m2: 0.2                #   gamma: ~5 s to converge at 1 m/s
   min_speed_m_s: 0.3            #   hold D below this horizontal speed (nothing to learn in hover)
   max_1_s: 2.0                  #   projection onto [0, max]
+xy_thrust_from_observer: false  # x, y use the thrust the z observer says acts (u1/m + d_z/cos tilt); the paper
+                                #   plant's thrust is exact and its z disturbance is a disturbance, not thrust
 limits:
   enabled: true
   min_thrust_n: 0.0

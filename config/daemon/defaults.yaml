@@ -55,6 +55,10 @@ controller:
   command_filter: {omega_n_rad_s: 40.0}
   velocity_filter: {enabled: true, omega_rad_s: 2.0}
   drag: {enabled: true}
+  # The thrust model (hover throttle, thrust curve, mass) is the law's belief; the z observer measures
+  # its error, and x, y take the thrust that really acts from it (ArduCopter also boosts thrust by
+  # 1/cos tilt in GUIDED; SIH's thrust is linear where the curve model is not).
+  xy_thrust_from_observer: true
   # The mock (and PX4 with THR_MDL_FAC = 0) passes normalized thrust to rotors whose thrust goes as
   # omega^2: the curve map keeps the z loop's gain at its design value (the linear `hover` map was
   # 1.5x off at hover on quad-x). The z observer is fed the thrust the rotors deliver after the

@@ -188,6 +188,9 @@ class ControllerConfig:
     velocity_filter: VelocityFilterConfig = VELOCITY_FILTER_ABSENT
     #: Linear drag in the x, y channels' model (rate-output mode; the paper's plant has none).
     drag: DragConfig = DRAG_ABSENT
+    #: x, y use the thrust per mass the z observer says acts (u1/m + d̂_z/cos tilt), not the one sent:
+    #: a thrust-model error is then not a gain error on x, y. Off where a configuration does not name it.
+    xy_thrust_from_observer: bool = False
 
     def __post_init__(self) -> None:
         if not self.command_filter.enabled:

@@ -83,6 +83,7 @@ class NdoSbcController:
                                              wrap=(ch == "yaw")) for ch in CHANNELS)
         self.observers = tuple(DisturbanceObserver(cfg.gains.of(ch).a) for ch in CHANNELS)
         self._use_ndo = cfg.ndo_enabled
+        self._xy_thrust_observed = cfg.xy_thrust_from_observer and cfg.ndo_enabled
         af = model.airframe
         model_drag = (af.drag_coeff_frd_n_per_m_s[0] / model.mass_kg) if af is not None else 0.0
         #: f = −D̂ v in the x, y channels (rate-output mode only: the paper's plant has no drag).
@@ -216,7 +217,11 @@ class NdoSbcController:
         if not torque_mode:
             u1 = self.thrust_model.newtons(thrust_norm)  # what the vehicle is actually asked for
         # 4. x, y channels → (ux, uy) → φd, θd.
-        g_xy = max(u1, self._thrust_floor_n) / m
+        # The thrust per mass that acts on x, y: the one sent, or — with ``xy_thrust_from_observer`` —
+        # plus what the z observer says the thrust model misses (d̂_z / cos tilt): a thrust curve, mass or
+        # angle-boost error then scales nothing in x, y (it is additive on z, multiplicative on x, y).
+        spec = dh[2] / max(tilt_cos, 0.5) if self._xy_thrust_observed else 0.0
+        g_xy = max(u1 / m + spec, self._thrust_floor_n / m)
         ux_dem, e1x, e2x, sx, _ = ch_x.law(px, vx, rx, rdx, rddx, -dk * vx, g_xy, dh[0])
         uy_dem, e1y, e2y, sy, _ = ch_y.law(py, vy, ry, rdy, rddy, -dk * vy, g_xy, dh[1])
         tilt_sat = False
@@ -266,7 +271,8 @@ class NdoSbcController:
         ux_real, uy_real = virtual_inputs(phi, theta, psi)
         if self._use_ndo:
             u1_obs = u1 if torque_mode else self._delivered_thrust(u1, dt)
-            self._inputs.add(t_s, (u1_obs / m * ux_real - dk * vx, u1_obs / m * uy_real - dk * vy,
+            g_obs = u1_obs / m + spec
+            self._inputs.add(t_s, (g_obs * ux_real - dk * vx, g_obs * uy_real - dk * vy,
                                    -grav + tilt_cos / m * u1_obs,
                                    *w_att))
         if thrust_sat:

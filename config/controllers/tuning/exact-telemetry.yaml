@@ -18,5 +18,6 @@ controller:
   command_filter: {omega_n_rad_s: 40.0}
   velocity_filter: {enabled: false}   # exact position and velocity agree already
   drag: {enabled: false}              # the observer at a = 30 carries quad-x's small drag
+  xy_thrust_from_observer: false      # the demo's z disturbance (cos 0.5 t) is a disturbance, not thrust
   thrust_model: curve
   thrust_lag_s: 0.03
