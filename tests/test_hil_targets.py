@@ -348,6 +348,24 @@ def test_rehearsal_on_the_calibrated_mock_passes_robust_and_separates_pid(tmp_pa
                  "--controller", "robust", "--controller", "pid", "--jobs", "2", "--no-record", "--no-plots",
                  "--out", str(out)])
     res = json.loads((out / "results.json").read_text())
+    _rehearsal_verdicts(res, code, hover_max_m=0.10)
+
+
+@pytest.mark.slow
+def test_ardupilot_rehearsal_on_the_calibrated_mock_passes_robust_and_separates_pid(tmp_path: Path) -> None:
+    """The same on ArduPilot's SITL-like mock (ArduPilot SITL's quad, EKF3-like estimate): issue 11's ArduPilot
+    hover target is 5 mm with no steady offset."""
+    out = tmp_path / "rehearsal-ap"
+    code = main(["hil", "run", "takeoff-hover", "figure8", "--target", "mock", "--target-kind", "sitl",
+                 "--personality", "ardupilot", "--controller", "robust", "--controller", "pid", "--jobs", "2",
+                 "--no-record", "--no-plots", "--out", str(out)])
+    res = json.loads((out / "results.json").read_text())
+    _rehearsal_verdicts(res, code, hover_max_m=0.005)
+    hover = next(r for r in res["results"] if (r["scenario"], r["controller"]) == ("takeoff-hover", "robust"))
+    assert abs(hover["metrics"]["hover_offset_worst_m"]) <= 0.002  # no steady offset
+
+
+def _rehearsal_verdicts(res: dict, code: int, hover_max_m: float) -> None:
     by = {(r["scenario"], r["controller"]): r for r in res["results"]}
     for scenario in ("takeoff-hover", "figure8"):
         r = by[(scenario, "robust")]
@@ -355,7 +373,7 @@ def test_rehearsal_on_the_calibrated_mock_passes_robust_and_separates_pid(tmp_pa
         m = r["metrics"]
         assert m["mission_rate_effort_rms_rad_s"] <= (0.4 if scenario == "takeoff-hover" else 0.6)
         assert m["rate_saturation_fraction"] <= 0.005
-    assert by[("takeoff-hover", "robust")]["metrics"]["hover_rms_error_worst_m"] <= 0.10
+    assert by[("takeoff-hover", "robust")]["metrics"]["hover_rms_error_worst_m"] <= hover_max_m
     robust_rms = by[("figure8", "robust")]["metrics"]["tracking_rms_error_steady_m"]
     pid_rms = by[("figure8", "pid")]["metrics"]["tracking_rms_error_steady_m"]
     assert robust_rms <= 0.12 and pid_rms >= 3 * robust_rms, (robust_rms, pid_rms)
@@ -375,12 +393,9 @@ def test_real_time_flights_over_udp_against_sitl_mock(tmp_path: Path) -> None:
         for pers in ("px4", "ardupilot"):
             p_vehicle, p_daemon = free_port(), free_port()
             quick_ekf = ["--set", "ardupilot.ekf_ready_s=1"] if pers == "ardupilot" else []
-            # Each personality's default mock: its real SITL's airframe and calibrated estimate — except
-            # ArduPilot's airframe, which flies the law unstably where the real ArduCopter SITL does not (being
-            # fixed): ArduPilot flies quad-x here, with ArduPilot's own (mm-level) estimate.
-            airframe = ["--vehicle", "quad-x"] if pers == "ardupilot" else []
+            # Each personality's default mock: its real SITL's airframe and calibrated estimate.
             procs.append(subprocess.Popen(
-                [str(BIN / "sitl-mock"), "--personality", pers, *airframe,
+                [str(BIN / "sitl-mock"), "--personality", pers,
                  "--speedup", "1", "--udp-listen",
                  f"127.0.0.1:{p_vehicle}", "--udp-send", f"127.0.0.1:{p_daemon}", *quick_ekf],
                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
