@@ -18,6 +18,7 @@ daemon:
   predict_latency: true          # step the law with the state predicted to the tick time (docs/control-law.md)
   step_on_telemetry: true        # wall clock: step the law as soon as attitude + position are new (docs/links.md);
                                  #   the timer is the watchdog. false: tick on the timer (phase_lock below)
+  ardupilot_angle_boost: true     # ArduCopter multiplies GUIDED thrust by 1/cos tilt (ATC_ANGLE_BOOST): send thrust x cos tilt
   phase_lock: true               # timer ticks only: tick 1.5 ms after the telemetry arrives (at the loop rate)
   pin_vehicle_address: true      # UDP: drop datagrams from other addresses than the vehicle's (counted);
                                  #   false for links whose address legitimately changes

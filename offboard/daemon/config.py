@@ -59,6 +59,10 @@ class DaemonConfig:
     pin_vehicle_address: bool = True
     #: Wall clock: step the law as soon as a complete new sample arrived (the timer is the watchdog).
     step_on_telemetry: bool = True
+    #: ArduPilot: send the thrust times cos tilt, because ArduCopter's GUIDED multiplies a thrust setpoint by
+    #: 1/cos tilt (ATC_ANGLE_BOOST, on by default): the vehicle then delivers the thrust the law asked for.
+    #: Off where a configuration does not name it (recordings of before replay as they flew).
+    ardupilot_angle_boost: bool = False
 
 
 @dataclass(frozen=True)

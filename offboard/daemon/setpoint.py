@@ -31,17 +31,26 @@ class RateSetpoint:
     body_rates_frd_rad_s: Vec3
 
 
-def rate_setpoint(out: ControlOutput, max_rates_rad_s: Vec3) -> RateSetpoint:
+def rate_setpoint(out: ControlOutput, max_rates_rad_s: Vec3, thrust_scale: float = 1.0) -> RateSetpoint:
+    """The setpoint sent for *out*; its thrust is ``out.thrust_norm × thrust_scale`` (see :func:`angle_boost_scale`)."""
     rates = frames.flu_to_frd(out.body_rates_flu_rad_s)
-    values = (out.thrust_norm, *rates)
+    thrust = out.thrust_norm if thrust_scale == 1.0 else out.thrust_norm * thrust_scale
+    values = (thrust, *rates)
     if not all(math.isfinite(v) for v in values):
         raise UnsafeSetpoint(f"non-finite setpoint {values!r}")
-    if not 0.0 <= out.thrust_norm <= 1.0:
-        raise UnsafeSetpoint(f"thrust {out.thrust_norm} outside [0, 1]")
+    if not 0.0 <= thrust <= 1.0:
+        raise UnsafeSetpoint(f"thrust {thrust} outside [0, 1]")
     for r, limit in zip(rates, max_rates_rad_s):
         if abs(r) > limit * (1 + 1e-9):
             raise UnsafeSetpoint(f"body rate {r:.3f} rad/s beyond the limit {limit:.3f}")
-    return RateSetpoint(out.thrust_norm, rates)
+    return RateSetpoint(thrust, rates)
+
+
+def angle_boost_scale(euler_rad: Vec3) -> float:
+    """What to multiply a thrust setpoint by so that ArduCopter, which boosts it by 1/cos tilt in GUIDED
+    (``AC_AttitudeControl_Multi::get_throttle_boosted``: cos tilt clamped at 0.1), delivers it: cos φ cos θ of the
+    attitude (its attitude target tracks it), held above 0.1 as ArduCopter holds the boost below 10."""
+    return max(math.cos(euler_rad[0]) * math.cos(euler_rad[1]), 0.1)
 
 
 IDLE = RateSetpoint(0.0, (0.0, 0.0, 0.0))

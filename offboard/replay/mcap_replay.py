@@ -51,7 +51,7 @@ from offboard.control import make_controller, make_velocity_filter
 from offboard.control.types import NonFiniteInputError, VehicleState
 from offboard.daemon.config import DaemonSettings, tuning_profile_file
 from offboard.daemon.lawstep import LawInputs, law_inputs
-from offboard.daemon.setpoint import RateSetpoint, UnsafeSetpoint, rate_setpoint
+from offboard.daemon.setpoint import RateSetpoint, UnsafeSetpoint, angle_boost_scale, rate_setpoint
 from offboard.daemon.state import StateAssembler
 from offboard.mavlink.codec import MavCodec
 from offboard.recording import schemas as S
@@ -63,6 +63,7 @@ TOPICS = ("/mavlink/in", "/daemon/tick", "/control/signals", "/setpoint", "/vehi
 MAV_COMP_ID_AUTOPILOT1 = 1
 MAV_TYPE_GCS = 6
 MAV_AUTOPILOT_INVALID = 8
+MAV_AUTOPILOT_ARDUPILOTMEGA = 3
 
 
 def flatten(d: Any, prefix: str = "") -> dict[str, Any]:
@@ -147,6 +148,11 @@ def replay_recording(path: str | Path, recorder: Recorder | None = None, *, conf
     skipped: collections.Counter[str] = collections.Counter()
     steps_skipped: collections.Counter[str] = collections.Counter()
     n_chunks = n_ticks = stepped = recorded_sp = compared = state_mismatch = time_mismatch = 0
+    #: The target is ArduPilot (from its first HEARTBEAT, or the daemon setting): its thrust boost is undone.
+    ardupilot: bool | None = {"ardupilot": True, "px4": False}.get(settings_.daemon.autopilot)
+
+    def boost_on() -> bool:
+        return bool(ardupilot) and settings_.daemon.ardupilot_angle_boost
     setpoints = 0
     max_diff: float | None = None
     comp_max = [0.0, 0.0, 0.0, 0.0]
@@ -172,7 +178,7 @@ def replay_recording(path: str | Path, recorder: Recorder | None = None, *, conf
         stepped += 1
         try:
             out = ctrl.step(t, st, ref, state_time_s=inputs.state_time_s)
-            sp = rate_setpoint(out, max_rates)
+            sp = rate_setpoint(out, max_rates, angle_boost_scale(st.euler_rad) if boost_on() else 1.0)
         except (NonFiniteInputError, UnsafeSetpoint, ValueError) as exc:
             steps_skipped[f"controller: {type(exc).__name__}"] += 1
             return None
@@ -215,6 +221,8 @@ def replay_recording(path: str | Path, recorder: Recorder | None = None, *, conf
                 if target is not None and msg.get_srcComponent() != MAV_COMP_ID_AUTOPILOT1:
                     skipped[f"other component of system {src}"] += 1
                     continue
+                if ardupilot is None and msg.get_type() == "HEARTBEAT":
+                    ardupilot = msg.autopilot == MAV_AUTOPILOT_ARDUPILOTMEGA  # what the daemon's kind "auto" finds
                 asm.update(msg, rx)
         elif topic == "/daemon/tick":
             n_ticks += 1
