@@ -7,6 +7,7 @@ The simulate loop is the only thing that advances time: the controller is steppe
 
 from __future__ import annotations
 
+import array
 import math
 import time
 from dataclasses import dataclass, field
@@ -52,7 +53,7 @@ class SimResult:
 
 
 def _diverged(x: list[float]) -> str:
-    if not all(math.isfinite(v) for v in x):
+    if not math.isfinite(sum(x)) and not all(math.isfinite(v) for v in x):  # one isfinite per step mostly
         return "non-finite plant state"
     if max(abs(x[0]), abs(x[2]), abs(x[4])) > DIVERGED_POS_M:
         return f"position beyond {DIVERGED_POS_M:g} m"
@@ -79,29 +80,34 @@ def simulate(sc: Scenario, recorder: Recorder | None = None) -> SimResult:
     sim = sc.sim
     substeps = round(sim.control_dt_s / sim.plant_dt_s)
     n_ctrl = round(sim.duration_s / sim.control_dt_s)
-    rows: list[tuple[float, ...]] = []
+    # The rows go straight into one flat buffer of doubles (the same floats as a list of tuples
+    # handed to np.array, without 30 000 tuples kept alive until the end).
+    rows = array.array("d")
+    add_row = rows.extend
+    control_dt, plant_dt = sim.control_dt_s, sim.plant_dt_s
+    plant_step, ctrl_step, dist_at = plant.step, ctrl.step, dist.at
     reason = ""
     for k in range(n_ctrl + 1):
-        t = k * sim.control_dt_s
+        t = k * control_dt
         x = plant.x
         reason = _diverged(x)
         if reason:
             break
         try:
             st = plant.state()
-            out = ctrl.step(t, st, ref)
+            out = ctrl_step(t, st, ref)
         except NonFiniteInputError as exc:
             reason = f"controller rejected the state: {exc}"
             break
         ua = out.u_attitude
         assert ua is not None
         sg = out.signals
-        d_true = dist.at(t)
+        d_true = dist_at(t)
         if recorder is not None:
             recorder.state(t, st)
             recorder.control(t, out, ref)
             recorder.series(t, "/paper/disturbance", dict(zip(DISTURBANCE_KEYS, d_true)))
-        rows.append((t, x[0], x[2], x[4], x[1], x[3], x[5], x[6], x[8], x[10], x[7], x[9], x[11],
+        add_row((t, x[0], x[2], x[4], x[1], x[3], x[5], x[6], x[8], x[10], x[7], x[9], x[11],
                      out.thrust_n, ua[0], ua[1], ua[2], out.thrust_norm, *out.body_rates_flu_rad_s,
                      *sg.ref, *d_true, *sg.d_hat, *sg.delta_hat, *sg.e1, *sg.s,
                      sg.euler_desired_rad[0], sg.euler_desired_rad[1],
@@ -110,8 +116,8 @@ def simulate(sc: Scenario, recorder: Recorder | None = None) -> SimResult:
             break
         u = (out.thrust_n, ua[0], ua[1], ua[2])
         for _ in range(substeps):
-            plant.step(u, sim.plant_dt_s)
-    arr = np.array(rows, dtype=float).reshape(-1, len(COLUMNS))
+            plant_step(u, plant_dt)
+    arr = np.frombuffer(rows, dtype=float).reshape(-1, len(COLUMNS))
     series = {name: arr[:, i] for i, name in enumerate(COLUMNS)}
     return SimResult(scenario=sc, series=series, diverged=bool(reason), diverged_reason=reason,
                      wall_time_s=time.perf_counter() - wall0)

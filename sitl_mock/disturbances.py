@@ -116,6 +116,8 @@ class DisturbanceSet:
     def __init__(self, specs: list[DisturbanceSpec] | tuple[DisturbanceSpec, ...] = ()) -> None:
         self.specs = tuple(specs)
         self._smooth = [(s, channel_indices(s.channels)) for s in self.specs if not isinstance(s, Noise)]
+        #: (value at t, channel indices) of the smooth models, in order (bound once: ``at`` runs per RK4 stage).
+        self._smooth_at = [(s.at, idx) for s, idx in self._smooth]
         self._noise = [(s, channel_indices(s.channels), random.Random(s.seed))
                        for s in self.specs if isinstance(s, Noise)]
         self._held = [0.0] * 6
@@ -135,8 +137,8 @@ class DisturbanceSet:
     def at(self, t_s: float) -> list[float]:
         """The six channel values at time *t_s* (noise: the value held this step)."""
         out = list(self._held)
-        for spec, idx in self._smooth:
-            v = spec.at(t_s)
+        for at, idx in self._smooth_at:
+            v = at(t_s)
             for i in idx:
                 out[i] += v
         return out

@@ -69,21 +69,108 @@ class PaperPlant:
         ]
 
     def step(self, u: tuple[float, float, float, float], dt_s: float) -> None:
-        """Advance by *dt_s* with u = (u1, u2, u3, u4) held (zero-order hold)."""
-        w = rotor_speeds_rad_s(u, self.p)
+        """Advance by *dt_s* with u = (u1, u2, u3, u4) held (zero-order hold).
+
+        The classic RK4 of :meth:`_deriv`, written out in scalars (the same operations in the same
+        order, so the same floats as the list form — ``tests/test_paper_plant.py`` checks it bit for
+        bit; the disturbance is evaluated once per distinct stage time, the two midpoint stages
+        sharing one value): this runs 30 000 times per paper scenario.
+        """
+        p = self.p
+        w = rotor_speeds_rad_s(u, p)
         omega = w[0] - w[1] + w[2] - w[3]
         self.omega_rad_s = omega
-        u1m = u[0] / self.p.mass_kg
-        tq = (u[1], u[2], u[3])
-        self.dist.begin_step()
-        t, x, h = self.t_s, self.x, dt_s
-        k1 = self._deriv(x, t, u1m, tq, omega)
-        x2 = [xi + 0.5 * h * ki for xi, ki in zip(x, k1)]
-        k2 = self._deriv(x2, t + 0.5 * h, u1m, tq, omega)
-        x3 = [xi + 0.5 * h * ki for xi, ki in zip(x, k2)]
-        k3 = self._deriv(x3, t + 0.5 * h, u1m, tq, omega)
-        x4 = [xi + h * ki for xi, ki in zip(x, k3)]
-        k4 = self._deriv(x4, t + h, u1m, tq, omega)
-        self.x = [xi + h / 6.0 * (a + 2.0 * b + 2.0 * c + e)
-                  for xi, a, b, c, e in zip(x, k1, k2, k3, k4)]
+        u1m = u[0] / p.mass_kg
+        dist = self.dist
+        dist.begin_step()
+        t, h = self.t_s, dt_s
+        hh = 0.5 * h
+        neg_g = -p.gravity_m_s2
+        a1, a2, a3, a4, a5 = p.a1, p.a2, p.a3, p.a4, p.a5
+        # Constant over the step: b·τ (the torque terms of eq. 1).
+        bt1, bt2, bt3 = p.b1 * u[1], p.b2 * u[2], p.b3 * u[3]
+        cos, sin = math.cos, math.sin
+        d_start, d_mid, d_end = dist.at(t), dist.at(t + hh), dist.at(t + h)
+
+        x0, x1, x2, x3, x4, x5, x6, x7, x8, x9, x10, x11 = self.x
+        h6 = h / 6.0
+        # k1 = f(x, t)
+        cr, sr = cos(x6), sin(x6)
+        cp, sp = cos(x8), sin(x8)
+        cy, sy = cos(x10), sin(x10)
+        k1_1 = (cr * sp * cy + sr * sy) * u1m + d_start[0]
+        k1_3 = (cr * sp * sy - sr * cy) * u1m + d_start[1]
+        k1_5 = neg_g + cr * cp * u1m + d_start[2]
+        k1_7 = a1 * x9 * x11 + a2 * x9 * omega + bt1 + d_start[3]
+        k1_9 = a3 * x7 * x11 + a4 * x7 * omega + bt2 + d_start[4]
+        k1_11 = a5 * x7 * x9 + bt3 + d_start[5]
+        # k2 = f(x + h/2 k1, t + h/2); positions (0, 2, 4) never enter f, so their stage values are not formed
+        y1 = x1 + hh * k1_1
+        y3 = x3 + hh * k1_3
+        y5 = x5 + hh * k1_5
+        y6 = x6 + hh * x7
+        y7 = x7 + hh * k1_7
+        y8 = x8 + hh * x9
+        y9 = x9 + hh * k1_9
+        y10 = x10 + hh * x11
+        y11 = x11 + hh * k1_11
+        cr, sr = cos(y6), sin(y6)
+        cp, sp = cos(y8), sin(y8)
+        cy, sy = cos(y10), sin(y10)
+        k2_1 = (cr * sp * cy + sr * sy) * u1m + d_mid[0]
+        k2_3 = (cr * sp * sy - sr * cy) * u1m + d_mid[1]
+        k2_5 = neg_g + cr * cp * u1m + d_mid[2]
+        k2_7 = a1 * y9 * y11 + a2 * y9 * omega + bt1 + d_mid[3]
+        k2_9 = a3 * y7 * y11 + a4 * y7 * omega + bt2 + d_mid[4]
+        k2_11 = a5 * y7 * y9 + bt3 + d_mid[5]
+        # k3 = f(x + h/2 k2, t + h/2)
+        z1 = x1 + hh * k2_1
+        z3 = x3 + hh * k2_3
+        z5 = x5 + hh * k2_5
+        z6 = x6 + hh * y7
+        z7 = x7 + hh * k2_7
+        z8 = x8 + hh * y9
+        z9 = x9 + hh * k2_9
+        z10 = x10 + hh * y11
+        z11 = x11 + hh * k2_11
+        cr, sr = cos(z6), sin(z6)
+        cp, sp = cos(z8), sin(z8)
+        cy, sy = cos(z10), sin(z10)
+        k3_1 = (cr * sp * cy + sr * sy) * u1m + d_mid[0]
+        k3_3 = (cr * sp * sy - sr * cy) * u1m + d_mid[1]
+        k3_5 = neg_g + cr * cp * u1m + d_mid[2]
+        k3_7 = a1 * z9 * z11 + a2 * z9 * omega + bt1 + d_mid[3]
+        k3_9 = a3 * z7 * z11 + a4 * z7 * omega + bt2 + d_mid[4]
+        k3_11 = a5 * z7 * z9 + bt3 + d_mid[5]
+        # k4 = f(x + h k3, t + h)
+        w1 = x1 + h * k3_1
+        w3 = x3 + h * k3_3
+        w5 = x5 + h * k3_5
+        w6 = x6 + h * z7
+        w7 = x7 + h * k3_7
+        w8 = x8 + h * z9
+        w9 = x9 + h * k3_9
+        w10 = x10 + h * z11
+        w11 = x11 + h * k3_11
+        cr, sr = cos(w6), sin(w6)
+        cp, sp = cos(w8), sin(w8)
+        cy, sy = cos(w10), sin(w10)
+        k4_1 = (cr * sp * cy + sr * sy) * u1m + d_end[0]
+        k4_3 = (cr * sp * sy - sr * cy) * u1m + d_end[1]
+        k4_5 = neg_g + cr * cp * u1m + d_end[2]
+        k4_7 = a1 * w9 * w11 + a2 * w9 * omega + bt1 + d_end[3]
+        k4_9 = a3 * w7 * w11 + a4 * w7 * omega + bt2 + d_end[4]
+        k4_11 = a5 * w7 * w9 + bt3 + d_end[5]
+        self.x = [x0 + h6 * (x1 + 2.0 * y1 + 2.0 * z1 + w1),
+                  x1 + h6 * (k1_1 + 2.0 * k2_1 + 2.0 * k3_1 + k4_1),
+                  x2 + h6 * (x3 + 2.0 * y3 + 2.0 * z3 + w3),
+                  x3 + h6 * (k1_3 + 2.0 * k2_3 + 2.0 * k3_3 + k4_3),
+                  x4 + h6 * (x5 + 2.0 * y5 + 2.0 * z5 + w5),
+                  x5 + h6 * (k1_5 + 2.0 * k2_5 + 2.0 * k3_5 + k4_5),
+                  x6 + h6 * (x7 + 2.0 * y7 + 2.0 * z7 + w7),
+                  x7 + h6 * (k1_7 + 2.0 * k2_7 + 2.0 * k3_7 + k4_7),
+                  x8 + h6 * (x9 + 2.0 * y9 + 2.0 * z9 + w9),
+                  x9 + h6 * (k1_9 + 2.0 * k2_9 + 2.0 * k3_9 + k4_9),
+                  x10 + h6 * (x11 + 2.0 * y11 + 2.0 * z11 + w11),
+                  x11 + h6 * (k1_11 + 2.0 * k2_11 + 2.0 * k3_11 + k4_11)]
         self.t_s = t + h

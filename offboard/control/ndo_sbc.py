@@ -286,7 +286,8 @@ class NdoSbcController:
             ref_acc=(rddx, rddy, rddz, rddr, rddp, rddw),
             e1=(e1x, e1y, e1z, e1r, e1p, e1w), e2=(e2x, e2y, e2z, e2r, e2p, e2w),
             s=(sx, sy, sz, sr, sp, sw),
-            delta_hat=tuple(ch.delta_hat for ch in self.channels),  # type: ignore[arg-type]
+            delta_hat=(ch_x.delta_hat, ch_y.delta_hat, ch_z.delta_hat, ch_r.delta_hat, ch_p.delta_hat,
+                       ch_w.delta_hat),
             d_hat=tuple(dh),  # type: ignore[arg-type]
             euler_desired_rad=(phi_d, theta_d, rw), u_xy_cmd=(ux, uy), u_xy_applied=(ux_real, uy_real),
             thrust_demand_n=u1_dem, thrust_saturated=thrust_sat, tilt_saturated=tilt_sat,

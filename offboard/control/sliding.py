@@ -42,8 +42,8 @@ SWITCHING: dict[str, Callable[[float, float], float]] = {"sign": _sign, "sat": _
 class SlidingChannel:
     """One channel's law and adaptive bound δ̂. ``wrap`` makes e1 an angle difference in (−π, π]."""
 
-    __slots__ = ("_adapt", "_freeze_next", "_s_prev", "c", "delta_hat", "eps", "gains", "h", "k",
-                 "sigma", "wrap")
+    __slots__ = ("_adapt", "_dead_zone", "_delta_max", "_freeze_next", "_gamma", "_leakage", "_project",
+                 "_s_prev", "c", "delta_hat", "eps", "gains", "h", "k", "sigma", "wrap")
 
     def __init__(self, gains: ChannelGains, switching: str, adaptation: AdaptationConfig,
                  wrap: bool = False) -> None:
@@ -51,6 +51,11 @@ class SlidingChannel:
         self.c, self.k, self.h, self.eps = gains.c, gains.k, gains.h, gains.boundary_width
         self.sigma = SWITCHING[switching]
         self._adapt = adaptation
+        # The frozen configs' values, read once (adapt() runs per channel per step).
+        self._gamma = gains.gamma
+        self._dead_zone, self._leakage, self._delta_max = (adaptation.dead_zone, adaptation.leakage,
+                                                           adaptation.delta_max)
+        self._project = adaptation.delta_max is not None or adaptation.leakage > 0.0
         self.wrap = wrap
         self.delta_hat = adaptation.initial
         self._s_prev = 0.0
@@ -65,14 +70,14 @@ class SlidingChannel:
         """Integrate δ̂ over the *dt_s* elapsed since the last :meth:`law` call; return δ̂."""
         if self._freeze_next or dt_s <= 0.0:
             return self.delta_hat
-        cfg = self._adapt
         mag = abs(self._s_prev)
-        drive = 0.0 if mag < cfg.dead_zone else mag
-        rate = self.gains.gamma * (drive - cfg.leakage * self.delta_hat)
-        value = self.delta_hat + rate * dt_s
-        if cfg.delta_max is not None:
-            value = min(value, cfg.delta_max)
-        if cfg.delta_max is not None or cfg.leakage > 0.0:
+        drive = 0.0 if mag < self._dead_zone else mag
+        delta = self.delta_hat
+        rate = self._gamma * (drive - self._leakage * delta)
+        value = delta + rate * dt_s
+        if self._delta_max is not None:
+            value = min(value, self._delta_max)
+        if self._project:
             value = max(value, 0.0)  # projection: a bound is never negative
         self.delta_hat = value
         return value
@@ -92,8 +97,16 @@ class SlidingChannel:
     def law(self, x_pos: float, x_vel: float, r: float, r_rate: float, r_acc: float,
             f: float, g: float, d_hat: float) -> tuple[float, float, float, float, float]:
         """Return (U, e1, e2, s, α) for this step (g must be non-zero)."""
-        e1, e2, s, alpha = self.stage1(x_pos, x_vel, r, r_rate)
+        # stage1(), written out (a call less in the 1 kHz loop; the same operations).
         c, k = self.c, self.k
+        e1 = x_pos - r
+        if self.wrap:
+            e1 = wrap_pi(e1)
+        alpha = r_rate - c * e1
+        e2 = x_vel - alpha
+        s = k * e1 + e2
+        self._s_prev = s
+        self._freeze_next = False
         alpha_dot = r_acc - c * (x_vel - r_rate)
         u = (-k * (e2 - c * e1) - f + alpha_dot - e1 - self.h * s
              - self.delta_hat * self.sigma(s, self.eps) - d_hat) / g

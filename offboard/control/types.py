@@ -107,6 +107,17 @@ class ControlOutput:
 
 def require_finite(state: VehicleState, ref: Reference) -> None:
     """Raise :class:`NonFiniteInputError` naming the first non-finite field."""
+    # Fast path (every control step): one isfinite on the sum of all fields — NaN or ±inf anywhere
+    # makes it non-finite. Anything else (a huge sum, a field that is not a tuple of floats) takes
+    # the field-by-field check below, which alone decides what is raised.
+    try:
+        vec = (state.pos_enu_m + state.vel_enu_m_s + state.euler_rad + state.euler_rate_rad_s
+               + ref.pos_enu_m + ref.vel_enu_m_s + ref.acc_enu_m_s2)
+        if type(vec) is tuple and math.isfinite(sum(vec) + state.rotor_gyro_rad_s + ref.yaw_rad
+                                                + ref.yaw_rate_rad_s + ref.yaw_acc_rad_s2):
+            return
+    except TypeError:
+        pass
     for obj in (state, ref):
         for name in obj.__slots__:  # type: ignore[attr-defined]
             value = getattr(obj, name)
