@@ -112,7 +112,9 @@ async def fly_mock(personality: str, mission: Mission,
                                 remotes=(("127.0.0.1", p_vehicle),), recorder=recorder)
         task = asyncio.get_running_loop().create_task(daemon.run(), name="daemon")
         await daemon.link_open.wait()  # the vehicle's first frames must find our socket open
-        async with MockVehicle(mock_cfg) as mock:
+        # The daemon is the mock's only controller: while its task runs, a missed lockstep timeout
+        # is a stalled process (loaded machine, Dask worker thread), never a reason to free-run.
+        async with MockVehicle(mock_cfg, controller_alive=lambda: not task.done()) as mock:
             side = asyncio.get_running_loop().create_task(during(daemon, mock, p_vehicle)) if during else None
             try:
                 result = await task

@@ -34,7 +34,10 @@ batch, so sockets are served even at full speed.
    controller can learn where the mock is.
 6. No grant for ``lockstep_timeout_wall_s`` → disengage (``counters.lockstep_stalls`` += 1, event
    "lockstep") and free-run at ``speedup`` until the next grant. Before the first grant the mock
-   free-runs too, unless ``time.hold_until_first_grant`` keeps it at t = 0.
+   free-runs too, unless ``time.hold_until_first_grant`` keeps it at t = 0. A controller in the same
+   process passes ``controller_alive``: while that returns True the mock never disengages — such a
+   controller only misses the timeout when the whole process stalled (a loaded machine, a thread
+   starved of the GIL), and free-running then would change the flight.
 
 With a controller that waits for each marker before sending its setpoints and next grant, two runs
 are identical message for message (no wall clock enters the simulation; fault RNGs are seeded and
@@ -336,8 +339,11 @@ class MockVehicle:
     """A simulated PX4 / ArduPilot quadrotor on MAVLink; use as ``async with MockVehicle(cfg)``."""
 
     def __init__(self, config: MockConfig, on_event: Callable[[MockEvent], None] | None = None,
-                 recorder: Recorder | None = None) -> None:
+                 recorder: Recorder | None = None, controller_alive: Callable[[], bool] | None = None) -> None:
         self.config = config
+        #: Lockstep: an in-process controller's liveness; while it answers True the mock waits for its
+        #: grants however long the wall clock says (module docstring, lockstep rule 6).
+        self.controller_alive = controller_alive
         self.on_event = on_event
         #: Where the vehicle records (:mod:`sitl_mock.recording`); the caller closes it.
         self.recorder = recorder
@@ -668,6 +674,8 @@ class MockVehicle:
                     self._send_markers()
                     self._marker_for = grant
                 remaining = tcfg.lockstep_timeout_wall_s - (time.monotonic() - self._grant_wall)
+                if remaining <= 0 and self.controller_alive is not None and self.controller_alive():
+                    remaining = tcfg.lockstep_timeout_wall_s  # a stalled process, not a lost controller
                 if remaining > 0:
                     self._arm_watchdog(remaining)
                     self._parked = True

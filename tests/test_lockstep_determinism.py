@@ -4,10 +4,16 @@ the vehicle's clock in lockstep, so a lossy link's seeded faults hit the same fr
 
 from __future__ import annotations
 
+import dataclasses
+import time
+
 import numpy as np
 import pytest
 
-from offboard.demo import run_demo
+from offboard.daemon.daemon import OffboardDaemon
+from offboard.daemon.mission import Hover, Mission, load_mission
+from offboard.demo import fly_mock, run_demo
+from sitl_mock.vehicle import MockVehicle
 
 LOSSY = ["mock.faults.inbound.loss_pct=20", "mock.faults.outbound.loss_pct=20"]
 
@@ -26,3 +32,38 @@ async def test_two_lossy_lockstep_flights_are_identical(personality: str, extra:
     for key in a.record.rows:
         np.testing.assert_array_equal(np.asarray(a.record.rows[key], float), np.asarray(b.record.rows[key], float),
                                       err_msg=key)
+
+
+def _short_mission() -> Mission:
+    """Take off, hover 0.5 s at 3 m, hand over (no landing)."""
+    m = load_mission("hover-3m")
+    segs = [dataclasses.replace(s, hold_s=0.5) if isinstance(s, Hover) else s for s in m.segments]
+    return dataclasses.replace(m, segments=type(m.segments)(segs), land_at_end=False)
+
+
+@pytest.mark.slow
+async def test_an_in_process_lockstep_flight_survives_a_stalled_machine() -> None:
+    """A loaded machine (or a Dask worker thread starved of the GIL) can stop the whole event loop for
+    longer than the mock's ``time.lockstep_timeout_wall_s`` (0.5 s). The in-process mock of
+    ``fly_mock`` must then not free-run past the grant while its controller is alive: the flight is
+    the same as one without the stall, frame for frame."""
+    mission = _short_mission()
+    stalled: list[float] = []
+
+    async def stall(daemon: OffboardDaemon, mock: MockVehicle, port: int) -> None:
+        for t_s in (3.0, 6.0):  # on the ground (waiting for the arming) and in flight
+            await mock.clock.sleep_until(t_s)
+            time.sleep(1.5 * mock.config.time.lockstep_timeout_wall_s)  # blocks the loop, like a stalled process
+            stalled.append(mock.sim_time_s)
+
+    calm = await fly_mock("px4", mission)
+    hit = await fly_mock("px4", mission, during=stall)
+    assert len(stalled) == 2  # both stalls happened during the flight
+    assert hit.mock.counters.lockstep_stalls == 0 and not hit.mock.events_of("lockstep")[1:]
+    a, b = calm.result, hit.result
+    assert a.reason == b.reason == "mission complete" and a.events == b.events and a.modes == b.modes
+    assert a.record.rows.keys() == b.record.rows.keys()
+    for key in a.record.rows:
+        np.testing.assert_array_equal(np.asarray(a.record.rows[key], float), np.asarray(b.record.rows[key], float),
+                                      err_msg=key)
+    assert calm.mock.sim_time_s == hit.mock.sim_time_s

@@ -97,6 +97,26 @@ async def test_stall_falls_back_to_free_running_and_reengages() -> None:
         assert time.monotonic() - wall < 2.0
 
 
+async def test_a_live_in_process_controller_is_waited_for_past_the_timeout() -> None:
+    """With ``controller_alive`` answering True the mock stays paused at the grant however long no
+    new grant comes; once it answers False, the next wake-up is the usual stall and free-running."""
+    cfg, p_vehicle, p_client = mock_config("px4", ["time.lockstep=true", "time.hold_until_first_grant=true",
+                                                   "time.lockstep_timeout_wall_s=0.1"], speedup=1.0)
+    alive = [True]
+    async with Gcs(f"udpin:127.0.0.1:{p_client}", ("127.0.0.1", p_vehicle)) as gcs, \
+            MockVehicle(cfg, controller_alive=lambda: alive[0]) as veh:
+        with gcs.conn.subscribe({"SYSTEM_TIME"}, lambda m: m.get_srcSystem() == 1) as markers:
+            gcs.send(gcs.mav.system_time_encode(0, 20))
+            while (await markers.get(1.0)).time_boot_ms != 20:  # the t = 0 SYSTEM_TIME comes first
+                pass
+        time.sleep(0.25)  # the whole loop stalls for 2.5 timeouts (a loaded machine)
+        await asyncio.sleep(0.35)  # and then nobody grants for 3.5 more
+        assert veh.t_us == 20_000 and veh.lockstep_engaged and veh.counters.lockstep_stalls == 0
+        alive[0] = False
+        await asyncio.sleep(0.3)
+        assert veh.counters.lockstep_stalls == 1 and not veh.lockstep_engaged and veh.t_us > 20_000
+
+
 async def test_clock_sleepers_wake_at_their_deadline() -> None:
     """A coroutine sleeping on the mock's simulated clock wakes at the first step at or after its
     deadline (1 kHz physics: exactly on the millisecond), not at the end of a batch of steps."""
