@@ -53,7 +53,7 @@ async def test_an_in_process_lockstep_flight_survives_a_stalled_machine() -> Non
     async def stall(daemon: OffboardDaemon, mock: MockVehicle, port: int) -> None:
         for t_s in (3.0, 6.0):  # on the ground (waiting for the arming) and in flight
             await mock.clock.sleep_until(t_s)
-            time.sleep(1.5 * mock.config.time.lockstep_timeout_wall_s)  # blocks the loop, like a stalled process
+            time.sleep(1.5 * mock.config.time.lockstep_timeout_wall_s)  # noqa: ASYNC251 (blocks the loop, like a stalled process)
             stalled.append(mock.sim_time_s)
 
     calm = await fly_mock("px4", mission)

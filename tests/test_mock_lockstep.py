@@ -109,7 +109,7 @@ async def test_a_live_in_process_controller_is_waited_for_past_the_timeout() -> 
             gcs.send(gcs.mav.system_time_encode(0, 20))
             while (await markers.get(1.0)).time_boot_ms != 20:  # the t = 0 SYSTEM_TIME comes first
                 pass
-        time.sleep(0.25)  # the whole loop stalls for 2.5 timeouts (a loaded machine)
+        time.sleep(0.25)  # noqa: ASYNC251 (the whole loop stalls for 2.5 timeouts: a loaded machine)
         await asyncio.sleep(0.35)  # and then nobody grants for 3.5 more
         assert veh.t_us == 20_000 and veh.lockstep_engaged and veh.counters.lockstep_stalls == 0
         alive[0] = False
