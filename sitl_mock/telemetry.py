@@ -92,14 +92,13 @@ class StreamTable:
         """Ids due at *now_us* (in the configured order), advancing their schedule."""
         if now_us < self.next_due_us:
             return []
-        out = []
         nxt = self._next_us
-        for msg_id, t in nxt.items():
-            if t <= now_us:
-                out.append(msg_id)
-                iv = self._interval_us[msg_id]
-                nxt[msg_id] = (now_us // iv + 1) * iv
-        self._update_next()
+        out = [msg_id for msg_id, t in nxt.items() if t <= now_us]
+        interval = self._interval_us
+        for msg_id in out:
+            iv = interval[msg_id]
+            nxt[msg_id] = (now_us // iv + 1) * iv
+        self.next_due_us = min(nxt.values(), default=1 << 62)  # _update_next(), inline
         return out
 
 

@@ -10,13 +10,14 @@ from __future__ import annotations
 
 import base64
 import collections
+import random
 from pathlib import Path
 
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega, common
 from pymavlink.generator import mavparse
 
-from offboard.mavlink.codec import MavCodec
+from offboard.mavlink.codec import MavCodec, _layout
 from offboard.mavlink.dialect import ADDED, _build, mavlink
 from offboard.recording import McapRecording
 from offboard.replay.mcap_replay import replay_recording
@@ -127,3 +128,39 @@ def test_real_recordings_still_replay_bit_for_bit(prefix: str) -> None:
     report = replay_recording(path)
     assert report["compared_setpoints"] > 1000
     assert report["max_abs_setpoint_diff"] == 0.0, report
+
+
+def test_every_message_type_encodes_and_decodes_as_pymavlink_does() -> None:
+    """The codec's own packing and unpacking (per-layout generated for messages with arrays and
+    strings) against pymavlink's pack() and decode(), for every message of the dialect with random
+    field values: the same bytes, and message objects with the same attributes."""
+    rng = random.Random(0)
+    ours, peer = MavCodec(1, 1), MavCodec(2, 2)
+    with_arrays = 0
+    for cls in mavlink.mavlink_map.values():
+        lengths = dict(zip(cls.ordered_fieldnames, cls.array_lengths, strict=True))
+        args: list[object] = []
+        for name, t in zip(cls.fieldnames, cls.fieldtypes, strict=True):
+            n = lengths[name]
+
+            def one(t: str = t) -> float | int:
+                if t in ("float", "double"):
+                    return rng.uniform(-1e3, 1e3)
+                bits = int("".join(c for c in t if c.isdigit()) or 8)
+                return rng.randrange(0, 2**bits) if t.startswith("u") else rng.randrange(-2**(bits - 1), 2**(bits - 1))
+            if t == "char":
+                args.append(bytes(rng.randrange(32, 127) for _ in range(rng.randrange(0, n + 1) if n else 1)))
+            else:
+                args.append([one() for _ in range(n)] if n else one())
+        msg = cls(*args)
+        ref_mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+        ref_mav.seq = ours.mav.seq
+        ref = bytes(msg.pack(ref_mav))
+        assert ours.encode(msg) == ref, cls.msgname
+        (got,) = peer.decode(ref, True)
+        want = mavlink.MAVLink(None).decode(bytearray(ref))
+        assert {k: v for k, v in vars(got).items() if k != "_header"} == \
+            {k: v for k, v in vars(want).items() if k != "_header"}, cls.msgname
+        assert vars(got._header) == vars(want._header), cls.msgname
+        with_arrays += bool(_layout(cls).arrays)
+    assert with_arrays > 50  # the generated flattening was exercised

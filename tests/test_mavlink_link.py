@@ -129,3 +129,44 @@ async def test_manual_clock_wakes_sleepers_in_order() -> None:
     clock.advance(3.0)
     await asyncio.gather(*tasks)
     assert woke == [("a", 1.5), ("b", 3.0)]
+
+
+def test_udp_send_serves_the_live_peers_new_ones_at_once_stale_ones_never(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Every datagram goes to the fixed remotes and to each peer heard within ``peer_timeout_s``: a
+    new peer from its first datagram on, an expired one no more (the destinations are cached
+    between sends; the cache must never outlive a peer nor miss a new one)."""
+    from offboard.mavlink import transport as tr
+
+    now = [100.0]
+    monkeypatch.setattr(tr.time, "monotonic", lambda: now[0])
+    sent: list[tuple[bytes, tuple]] = []
+
+    class FakeUdp:
+        def sendto(self, data: bytes, addr: tuple) -> None:
+            sent.append((data, addr))
+
+    t = tr.UdpTransport(parse_url("udpin:127.0.0.1:14550"), remotes=(("127.0.0.1", 1),), peer_timeout_s=5.0)
+    t._udp = FakeUdp()  # type: ignore[assignment]
+
+    def send() -> list[tuple]:
+        sent.clear()
+        t.send(b"x")
+        return [a for _, a in sent]
+
+    assert send() == [("127.0.0.1", 1)]
+    t._on_datagram(b"", ("127.0.0.1", 2))
+    assert send() == [("127.0.0.1", 1), ("127.0.0.1", 2)]
+    now[0] = 103.0
+    t._on_datagram(b"", ("127.0.0.1", 3))
+    t._on_datagram(b"", ("127.0.0.1", 1))  # a remote that also speaks: still served once
+    assert send() == [("127.0.0.1", 1), ("127.0.0.1", 2), ("127.0.0.1", 3)]
+    now[0] = 105.0
+    assert send() == [("127.0.0.1", 1), ("127.0.0.1", 2), ("127.0.0.1", 3)]  # 5 s exactly: not stale yet
+    now[0] = 105.001
+    assert send() == [("127.0.0.1", 1), ("127.0.0.1", 3)]  # peer 2 went stale
+    t._on_datagram(b"", ("127.0.0.1", 3))  # heard again at 105.001: lives on past 108
+    now[0] = 109.0
+    assert send() == [("127.0.0.1", 1), ("127.0.0.1", 3)]
+    now[0] = 110.5
+    assert send() == [("127.0.0.1", 1)]
+    assert t.stats.chunks_out == 14 and t.stats.no_peer == 0

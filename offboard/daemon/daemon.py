@@ -537,9 +537,13 @@ class OffboardDaemon:
             remaining = deadline - time.monotonic()
             if remaining <= 0:
                 return False
-            with contextlib.suppress(TimeoutError):
-                async with asyncio.timeout(remaining):
-                    await self._frame.wait()
+            # The timeout wakes the wait like a marker would (this is the only waiter of _frame):
+            # cheaper per frame than an asyncio.timeout block, and the loop re-checks either way.
+            timer = asyncio.get_running_loop().call_later(remaining, self._frame.set)
+            try:
+                await self._frame.wait()
+            finally:
+                timer.cancel()
         return True
 
     def _sample_key(self) -> tuple[int, int, int]:

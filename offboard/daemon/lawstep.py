@@ -13,7 +13,7 @@ position sample at that sample's own time, and the prediction then uses that vel
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 from offboard.control.types import VehicleState
 from offboard.control.velocity_filter import VelocityConsistencyFilter
@@ -44,8 +44,10 @@ def law_inputs(assembler: StateAssembler, t_s: float, predict_latency: bool,
     if velocity_filter is not None:
         # Stepped at the position sample's own time: the state's time is the older of attitude and
         # position, and a position held while the attitude moves on is not a position at a new time.
-        st = replace(st, vel_enu_m_s=velocity_filter.update(assembler.position.vehicle_time_s, st.pos_enu_m,
-                                                           st.vel_enu_m_s))
+        # (dataclasses.replace, written out: it costs more than the rest of this function.)
+        st = VehicleState(st.pos_enu_m, velocity_filter.update(assembler.position.vehicle_time_s, st.pos_enu_m,
+                                                               st.vel_enu_m_s),
+                          st.euler_rad, st.euler_rate_rad_s, st.rotor_gyro_rad_s)
     t_law = max(t_s, t_state)
     if predict_latency and t_law > t_state:
         st = predict(st, t_law - t_state)

@@ -34,7 +34,9 @@ class RateSetpoint:
 def rate_setpoint(out: ControlOutput, max_rates_rad_s: Vec3) -> RateSetpoint:
     rates = frames.flu_to_frd(out.body_rates_flu_rad_s)
     values = (out.thrust_norm, *rates)
-    if not all(math.isfinite(v) for v in values):
+    # One isfinite on the sum first (NaN or ±inf anywhere makes it non-finite), then each value.
+    if not math.isfinite(values[0] + values[1] + values[2] + values[3]) \
+            and not all(math.isfinite(v) for v in values):
         raise UnsafeSetpoint(f"non-finite setpoint {values!r}")
     if not 0.0 <= out.thrust_norm <= 1.0:
         raise UnsafeSetpoint(f"thrust {out.thrust_norm} outside [0, 1]")

@@ -66,8 +66,8 @@ def x25crc(data: bytes, crc_extra: int) -> int:
 class _Layout:
     """One message type's wire layout, taken from pymavlink's generated class."""
 
-    __slots__ = ("arrays", "crc_extra", "crc_extra_rev", "declared", "fields", "id_bytes", "in_order", "msg_id",
-                 "order", "struct")
+    __slots__ = ("_pack_flat", "arrays", "crc_extra", "crc_extra_rev", "declared", "fields", "id_bytes", "in_order",
+                 "msg_id", "order", "struct")
 
     def __init__(self, cls: type) -> None:
         self.msg_id: int = cls.id
@@ -89,6 +89,13 @@ class _Layout:
         lengths = dict(zip(wire, cls.array_lengths, strict=True))  # array_lengths is in wire order
         #: (wire position, length) of the numeric arrays, last first so that splicing keeps positions.
         self.arrays = [(i, lengths[n]) for i, n in enumerate(wire) if lengths[n] and types[n] != "char"][::-1]
+        # payload() for a layout with arrays: the flattening written out for this layout, e.g.
+        # ``lambda v: pack(v[0], *v[1][:4], v[2])`` (the same values in the same order as splicing).
+        spliced = dict(self.arrays)
+        self._pack_flat = eval(  # text built from this layout's integers only
+            "lambda v: pack(" + ", ".join(f"*v[{i}][:{spliced[i]}]" if i in spliced else f"v[{i}]"
+                                          for i in range(len(wire))) + ")",
+            {"pack": self.struct.pack}) if self.arrays else None
         # Decoding: unpacked wire items → constructor arguments in declaration order (pymavlink's
         # decode(): numeric arrays as lists, strings cut at their first trailing NUL).
         items = list(cls.lengths)  # struct items per wire field
@@ -97,17 +104,15 @@ class _Layout:
         if all(count == 1 and not is_char for _, count, is_char in plan):
             self.declared = _tuple_getter(operator.itemgetter, [start for start, _, _ in plan])
         else:
-            def declared(t: tuple[Any, ...]) -> list[Any]:
-                return [t[s].rstrip(b"\x00") if is_char else (t[s] if count == 1 else list(t[s:s + count]))
-                        for s, count, is_char in plan]
-            self.declared = declared
+            # Written out for this layout, e.g. ``lambda t: [t[0], list(t[1:5]), t[5].rstrip(b"\0")]``:
+            # per field what a loop over the plan would do, without the loop.
+            parts = [f"t[{s}].rstrip(b'\\x00')" if is_char else
+                     (f"t[{s}]" if count == 1 else f"list(t[{s}:{s + count}])") for s, count, is_char in plan]
+            self.declared = eval("lambda t: [" + ", ".join(parts) + "]", {"list": list})  # as above
 
     def payload(self, wire_values: tuple[Any, ...]) -> bytes:
-        if self.arrays:
-            flat = list(wire_values)
-            for i, n in self.arrays:
-                flat[i:i + 1] = flat[i][:n]
-            return self.struct.pack(*flat)  # type: ignore[no-any-return]
+        if self._pack_flat is not None:
+            return self._pack_flat(wire_values)  # type: ignore[no-any-return]
         return self.struct.pack(*wire_values)  # type: ignore[no-any-return]
 
 

@@ -18,6 +18,7 @@ from __future__ import annotations
 import asyncio
 import collections
 import contextlib
+import math
 import os
 import socket
 import threading
@@ -62,7 +63,9 @@ class Transport:
         self._max = queue_chunks
         #: The receive queue's bound, chunks.
         self.queue_max = queue_chunks
-        self._ready = asyncio.Event()
+        #: Futures of the :meth:`recv` calls waiting for a chunk (what an ``asyncio.Event`` would hold,
+        #: without its per-wait bookkeeping: this wakes the reader once per datagram).
+        self._waiters: list[asyncio.Future[None]] = []
         self._closed = False
         self.error: BaseException | None = None
 
@@ -78,19 +81,31 @@ class Transport:
         q.append(Chunk(data, time.monotonic(), datagram, peer))
         if len(q) > self.stats.queue_peak:
             self.stats.queue_peak = len(q)
-        self._ready.set()
+        if self._waiters:
+            self._wake()
+
+    def _wake(self) -> None:
+        waiters, self._waiters = self._waiters, []
+        for fut in waiters:
+            if not fut.done():
+                fut.set_result(None)
 
     def _fail(self, exc: BaseException) -> None:
         self.error = exc
-        self._ready.set()
+        self._wake()
 
     async def recv(self) -> Chunk:
         """The next chunk; raises ConnectionError once the transport failed or closed."""
         while not self._queue:
             if self._closed or self.error is not None:
                 raise ConnectionError(f"{self.endpoint}: {self.error or 'closed'}")
-            self._ready.clear()
-            await self._ready.wait()
+            fut = asyncio.get_running_loop().create_future()
+            self._waiters.append(fut)
+            try:
+                await fut
+            finally:
+                if fut in self._waiters:
+                    self._waiters.remove(fut)
         return self._queue.popleft()
 
     @property
@@ -109,7 +124,7 @@ class Transport:
 
     def close(self) -> None:
         self._closed = True
-        self._ready.set()
+        self._wake()
 
     @property
     def has_peer(self) -> bool:
@@ -143,6 +158,11 @@ class UdpTransport(Transport):
         self._peers: dict[tuple, float] = {}
         self._peer_timeout = peer_timeout_s
         self._udp: asyncio.DatagramTransport | None = None
+        #: :meth:`send`'s destinations as last computed, valid up to ``_targets_until`` (monotonic s):
+        #: no peer can go stale before then, and a new peer clears it (a send per datagram at 1 kHz
+        #: need not rebuild the list each time).
+        self._targets: list[tuple] | None = None
+        self._targets_until = 0.0
 
     async def open(self) -> None:
         loop = asyncio.get_running_loop()
@@ -168,8 +188,11 @@ class UdpTransport(Transport):
         return self._udp.get_extra_info("sockname")  # type: ignore[no-any-return]
 
     def _on_datagram(self, data: bytes, addr: tuple) -> None:
-        self._peers[addr[:2]] = time.monotonic()
-        self._push(data, True, addr[:2])
+        peer = addr[:2]
+        if peer not in self._peers:
+            self._targets = None
+        self._peers[peer] = time.monotonic()
+        self._push(data, True, peer)
 
     @property
     def has_peer(self) -> bool:
@@ -198,8 +221,9 @@ class UdpTransport(Transport):
                 continue
         return None
 
-    def _live_peers(self) -> list[tuple]:
-        now = time.monotonic()
+    def _live_peers(self, now: float | None = None) -> list[tuple]:
+        if now is None:
+            now = time.monotonic()
         stale = [p for p, t in self._peers.items() if now - t > self._peer_timeout]
         for p in stale:
             del self._peers[p]
@@ -209,7 +233,12 @@ class UdpTransport(Transport):
         if self._udp is None or self._closed:
             self.stats.send_errors += 1
             return
-        targets = list(dict.fromkeys([*self._remotes, *self._live_peers()]))
+        now = time.monotonic()
+        targets = self._targets
+        if targets is None or now > self._targets_until:
+            targets = self._targets = list(dict.fromkeys([*self._remotes, *self._live_peers(now)]))
+            peers = self._peers
+            self._targets_until = min(peers.values()) + self._peer_timeout if peers else math.inf
         if not targets:
             self.stats.no_peer += 1
             return

@@ -332,25 +332,37 @@ class McapRecording:
                 k = keep_cache[cid] = wanted is None or ch.topic in wanted
             return k
 
+        # Per channel id, what the checks below decide for each of its messages: (topic, JSON-decode?),
+        # or None for a channel not wanted. Cleared whenever a record other than a message is noted
+        # (a Channel record may define or redefine one).
+        seen: dict[int, tuple[str, bool] | None] = {}
+        counts = self.counts
         for rec in self._records(keep=keep if wanted is not None else None):
-            if isinstance(rec, RawMessage | Message):
-                ch = self.channels.get(rec.channel_id)
-                if ch is None:
-                    self._problem(f"message on unknown channel {rec.channel_id}")
+            if type(rec) is RawMessage or isinstance(rec, Message):
+                cid = rec.channel_id
+                how = seen.get(cid, False)
+                if how is False:
+                    ch = self.channels.get(cid)
+                    if ch is None:
+                        self._problem(f"message on unknown channel {cid}")
+                        continue
+                    how = seen[cid] = None if wanted is not None and ch.topic not in wanted else \
+                        (ch.topic, ch.message_encoding == "json" and (to_decode is None or ch.topic in to_decode))
+                if how is None:
                     continue
-                if wanted is not None and ch.topic not in wanted:
-                    continue
-                self.counts[ch.topic] += 1
+                topic, as_json = how
+                counts[topic] += 1
                 data = None
-                if ch.message_encoding == "json" and (to_decode is None or ch.topic in to_decode):
+                if as_json:
                     try:
                         data = loads(rec.data)
                     except ValueError:  # orjson.JSONDecodeError is a ValueError too
-                        self._problem(f"{ch.topic}: a message is not valid JSON")
+                        self._problem(f"{topic}: a message is not valid JSON")
                         continue
-                yield RecordedMessage(ch.topic, rec.log_time, rec.publish_time, rec.sequence, data, rec.data)
+                yield RecordedMessage(topic, rec.log_time, rec.publish_time, rec.sequence, data, rec.data)
             else:
                 self._note(rec)
+                seen.clear()
 
     def schema_of(self, topic: str) -> dict[str, Any] | None:
         for ch in self.channels.values():

@@ -97,7 +97,8 @@ def settings_from_recording(rec: McapRecording, config: str | Path | None = None
 
 def _state_equal(st: VehicleState, d: dict[str, Any]) -> bool:
     def v3(o: dict[str, Any], keys: tuple[str, ...]) -> tuple[float, ...]:
-        return tuple(o.get(k, math.nan) for k in keys)
+        a, b, c = keys
+        return (o.get(a, math.nan), o.get(b, math.nan), o.get(c, math.nan))
 
     return (st.pos_enu_m == v3(d["pos_enu_m"], S.XYZ) and st.vel_enu_m_s == v3(d["vel_enu_m_s"], S.XYZ)
             and st.euler_rad == v3(d["euler_rad"], S.EULER)
