@@ -7,8 +7,8 @@ The simulate loop is the only thing that advances time: the controller is steppe
 
 from __future__ import annotations
 
-import array
 import math
+import struct
 import time
 from dataclasses import dataclass, field
 
@@ -55,9 +55,11 @@ class SimResult:
 def _diverged(x: list[float]) -> str:
     if not math.isfinite(sum(x)) and not all(math.isfinite(v) for v in x):  # one isfinite per step mostly
         return "non-finite plant state"
-    if max(abs(x[0]), abs(x[2]), abs(x[4])) > DIVERGED_POS_M:
+    # |v| > L as v > L or v < −L (the values are finite here): two builtin calls instead of abs() on each.
+    x0, x1, x2, x3, x4, x5, _, x7, _, x9, _, x11 = x
+    if max(x0, x2, x4) > DIVERGED_POS_M or min(x0, x2, x4) < -DIVERGED_POS_M:
         return f"position beyond {DIVERGED_POS_M:g} m"
-    if max(abs(x[1]), abs(x[3]), abs(x[5]), abs(x[7]), abs(x[9]), abs(x[11])) > DIVERGED_RATE:
+    if max(x1, x3, x5, x7, x9, x11) > DIVERGED_RATE or min(x1, x3, x5, x7, x9, x11) < -DIVERGED_RATE:
         return f"velocity or rate beyond {DIVERGED_RATE:g}"
     return ""
 
@@ -80,10 +82,10 @@ def simulate(sc: Scenario, recorder: Recorder | None = None) -> SimResult:
     sim = sc.sim
     substeps = round(sim.control_dt_s / sim.plant_dt_s)
     n_ctrl = round(sim.duration_s / sim.control_dt_s)
-    # The rows go straight into one flat buffer of doubles (the same floats as a list of tuples
-    # handed to np.array, without 30 000 tuples kept alive until the end).
-    rows = array.array("d")
-    add_row = rows.extend
+    # The rows go straight into one buffer of little-endian doubles (the same floats as a list of
+    # tuples handed to np.array, without 30 000 tuples kept alive until the end).
+    rows = bytearray()
+    pack_row = struct.Struct(f"<{len(COLUMNS)}d").pack
     control_dt, plant_dt = sim.control_dt_s, sim.plant_dt_s
     plant_step, ctrl_step, dist_at = plant.step, ctrl.step, dist.at
     reason = ""
@@ -107,17 +109,17 @@ def simulate(sc: Scenario, recorder: Recorder | None = None) -> SimResult:
             recorder.state(t, st)
             recorder.control(t, out, ref)
             recorder.series(t, "/paper/disturbance", dict(zip(DISTURBANCE_KEYS, d_true)))
-        add_row((t, x[0], x[2], x[4], x[1], x[3], x[5], x[6], x[8], x[10], x[7], x[9], x[11],
-                     out.thrust_n, ua[0], ua[1], ua[2], out.thrust_norm, *out.body_rates_flu_rad_s,
-                     *sg.ref, *d_true, *sg.d_hat, *sg.delta_hat, *sg.e1, *sg.s,
-                     sg.euler_desired_rad[0], sg.euler_desired_rad[1],
-                     float(sg.thrust_saturated), float(sg.tilt_saturated), float(sg.attitude_saturated)))
+        rows += pack_row(t, x[0], x[2], x[4], x[1], x[3], x[5], x[6], x[8], x[10], x[7], x[9], x[11],
+                         out.thrust_n, ua[0], ua[1], ua[2], out.thrust_norm, *out.body_rates_flu_rad_s,
+                         *sg.ref, *d_true, *sg.d_hat, *sg.delta_hat, *sg.e1, *sg.s,
+                         sg.euler_desired_rad[0], sg.euler_desired_rad[1],
+                         float(sg.thrust_saturated), float(sg.tilt_saturated), float(sg.attitude_saturated))
         if k == n_ctrl:
             break
         u = (out.thrust_n, ua[0], ua[1], ua[2])
         for _ in range(substeps):
             plant_step(u, plant_dt)
-    arr = np.frombuffer(rows, dtype=float).reshape(-1, len(COLUMNS))
+    arr = np.frombuffer(rows, dtype="<f8").reshape(-1, len(COLUMNS))
     series = {name: arr[:, i] for i, name in enumerate(COLUMNS)}
     return SimResult(scenario=sc, series=series, diverged=bool(reason), diverged_reason=reason,
                      wall_time_s=time.perf_counter() - wall0)

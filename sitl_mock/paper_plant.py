@@ -47,9 +47,9 @@ class PaperPlant:
 
     def state(self) -> VehicleState:
         x = self.x
-        return VehicleState(pos_enu_m=(x[0], x[2], x[4]), vel_enu_m_s=(x[1], x[3], x[5]),
-                            euler_rad=(x[6], x[8], x[10]), euler_rate_rad_s=(x[7], x[9], x[11]),
-                            rotor_gyro_rad_s=self.omega_rad_s)
+        # Positional (cheaper every step): position, velocity, Euler angles, Euler rates, Ω.
+        return VehicleState((x[0], x[2], x[4]), (x[1], x[3], x[5]), (x[6], x[8], x[10]), (x[7], x[9], x[11]),
+                            self.omega_rad_s)
 
     def _deriv(self, x: list[float], t: float, u1m: float, tq: tuple[float, float, float],
                omega: float) -> list[float]:

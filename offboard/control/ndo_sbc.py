@@ -281,16 +281,13 @@ class NdoSbcController:
             ch_p.hold_adaptation()
             ch_w.hold_adaptation()
 
+        # Positional, in field order (keywords cost twice as much for these 16 fields, every step):
+        # ref, ref_rate, ref_acc, e1, e2, s, delta_hat, d_hat, euler_desired_rad, u_xy_cmd,
+        # u_xy_applied, thrust_demand_n, thrust_saturated, tilt_saturated, attitude_saturated, drag_1_s.
         signals = ControlSignals(
-            ref=(rx, ry, rz, rr, rp, rw), ref_rate=(rdx, rdy, rdz, rdr, rdp, rdw),
-            ref_acc=(rddx, rddy, rddz, rddr, rddp, rddw),
-            e1=(e1x, e1y, e1z, e1r, e1p, e1w), e2=(e2x, e2y, e2z, e2r, e2p, e2w),
-            s=(sx, sy, sz, sr, sp, sw),
-            delta_hat=(ch_x.delta_hat, ch_y.delta_hat, ch_z.delta_hat, ch_r.delta_hat, ch_p.delta_hat,
-                       ch_w.delta_hat),
-            d_hat=tuple(dh),  # type: ignore[arg-type]
-            euler_desired_rad=(phi_d, theta_d, rw), u_xy_cmd=(ux, uy), u_xy_applied=(ux_real, uy_real),
-            thrust_demand_n=u1_dem, thrust_saturated=thrust_sat, tilt_saturated=tilt_sat,
-            attitude_saturated=att_sat, drag_1_s=dk)
-        return ControlOutput(thrust_n=u1, thrust_norm=thrust_norm, body_rates_flu_rad_s=body,
-                             u_attitude=u_att, signals=signals)
+            (rx, ry, rz, rr, rp, rw), (rdx, rdy, rdz, rdr, rdp, rdw), (rddx, rddy, rddz, rddr, rddp, rddw),
+            (e1x, e1y, e1z, e1r, e1p, e1w), (e2x, e2y, e2z, e2r, e2p, e2w), (sx, sy, sz, sr, sp, sw),
+            (ch_x.delta_hat, ch_y.delta_hat, ch_z.delta_hat, ch_r.delta_hat, ch_p.delta_hat, ch_w.delta_hat),
+            tuple(dh),  # type: ignore[arg-type]
+            (phi_d, theta_d, rw), (ux, uy), (ux_real, uy_real), u1_dem, thrust_sat, tilt_sat, att_sat, dk)
+        return ControlOutput(u1, thrust_norm, body, u_att, signals)

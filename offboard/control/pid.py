@@ -137,11 +137,11 @@ class CascadedPid:
 
         e1 = (pos[0] - ref.pos_enu_m[0], pos[1] - ref.pos_enu_m[1], pos[2] - ref.pos_enu_m[2], *e_att)
         e2 = (vel[0] - vsp[0], vel[1] - vsp[1], vel[2] - vsp[2], 0.0, 0.0, 0.0)
+        # Positional, in field order (ref, ref_rate, ref_acc, e1, e2, s, delta_hat, d_hat,
+        # euler_desired_rad, u_xy_cmd, u_xy_applied, thrust_demand_n, thrust/tilt/attitude_saturated):
+        # keywords cost twice as much, every step.
         signals = ControlSignals(
-            ref=(*ref.pos_enu_m, phi_d, theta_d, ref.yaw_rad), ref_rate=(*vsp, *rate_sp),
-            ref_acc=(*ref.acc_enu_m_s2, 0.0, 0.0, ref.yaw_acc_rad_s2), e1=e1, e2=e2, s=ZERO6,
-            delta_hat=ZERO6, d_hat=ZERO6, euler_desired_rad=(phi_d, theta_d, ref.yaw_rad),
-            u_xy_cmd=(ux, uy), u_xy_applied=(ux, uy), thrust_demand_n=u1_dem,
-            thrust_saturated=thrust_sat, tilt_saturated=tilt_sat, attitude_saturated=False)
-        return ControlOutput(thrust_n=u1, thrust_norm=thrust_norm, body_rates_flu_rad_s=body,
-                             u_attitude=u_att, signals=signals)
+            (*ref.pos_enu_m, phi_d, theta_d, ref.yaw_rad), (*vsp, *rate_sp),
+            (*ref.acc_enu_m_s2, 0.0, 0.0, ref.yaw_acc_rad_s2), e1, e2, ZERO6, ZERO6, ZERO6,
+            (phi_d, theta_d, ref.yaw_rad), (ux, uy), (ux, uy), u1_dem, thrust_sat, tilt_sat, False)
+        return ControlOutput(u1, thrust_norm, body, u_att, signals)

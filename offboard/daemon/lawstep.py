@@ -30,9 +30,8 @@ class LawInputs:
 def predict(st: VehicleState, dt_s: float) -> VehicleState:
     """The state *dt_s* later at constant velocity and Euler rates (telemetry-latency compensation)."""
     p, v, e, r = st.pos_enu_m, st.vel_enu_m_s, st.euler_rad, st.euler_rate_rad_s
-    return VehicleState(pos_enu_m=(p[0] + v[0] * dt_s, p[1] + v[1] * dt_s, p[2] + v[2] * dt_s), vel_enu_m_s=v,
-                        euler_rad=(e[0] + r[0] * dt_s, e[1] + r[1] * dt_s, e[2] + r[2] * dt_s),
-                        euler_rate_rad_s=r, rotor_gyro_rad_s=st.rotor_gyro_rad_s)
+    return VehicleState((p[0] + v[0] * dt_s, p[1] + v[1] * dt_s, p[2] + v[2] * dt_s), v,
+                        (e[0] + r[0] * dt_s, e[1] + r[1] * dt_s, e[2] + r[2] * dt_s), r, st.rotor_gyro_rad_s)
 
 
 def law_inputs(assembler: StateAssembler, t_s: float, predict_latency: bool,

@@ -389,5 +389,4 @@ class StateAssembler:
             return None
         roll, pitch, _ = self._euler
         rates = frames.body_rates_to_euler_rates(roll, pitch, *self._rates_flu)
-        return VehicleState(pos_enu_m=self._pos, vel_enu_m_s=self._vel, euler_rad=self._euler,
-                            euler_rate_rad_s=rates)
+        return VehicleState(self._pos, self._vel, self._euler, rates)  # position, velocity, Euler angles, rates

@@ -119,9 +119,9 @@ def reference_from_dict(d: Mapping[str, Any]) -> Reference:
     def v3(o: Mapping[str, Any]) -> tuple[float, float, float]:
         return (o.get("x", math.nan), o.get("y", math.nan), o.get("z", math.nan))
 
-    return Reference(pos_enu_m=v3(d["pos_enu_m"]), yaw_rad=d.get("yaw_rad", math.nan),
-                     vel_enu_m_s=v3(d["vel_enu_m_s"]), acc_enu_m_s2=v3(d["acc_enu_m_s2"]),
-                     yaw_rate_rad_s=d.get("yaw_rate_rad_s", math.nan), yaw_acc_rad_s2=d.get("yaw_acc_rad_s2", math.nan))
+    # Positional, in field order (pos, yaw, vel, acc, yaw rate, yaw acceleration): once per replayed step.
+    return Reference(v3(d["pos_enu_m"]), d.get("yaw_rad", math.nan), v3(d["vel_enu_m_s"]), v3(d["acc_enu_m_s2"]),
+                     d.get("yaw_rate_rad_s", math.nan), d.get("yaw_acc_rad_s2", math.nan))
 
 
 _MESSAGE_HEAD = struct.Struct("<BQHIQQ")
