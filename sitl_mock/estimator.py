@@ -137,16 +137,23 @@ class _Process:
         self.value: Vec3 = tuple(m + s + qi for m, s, qi in zip(self._mean, self._s, q))  # type: ignore[assignment]
 
     def step(self, w: Sequence[float], rng: np.random.Generator) -> Vec3:
+        """One step with the standard-normal draws *w*. (The three axes written out, on plain floats:
+        the same operations in the same order as a loop over numpy scalars, at a fraction of the cost.)"""
         g, s, a, b, beta, mean, q = self._g, self._s, self._a, self._b, self._beta, self._mean, self._q
-        for i in range(3):
-            g[i] = a[i] * g[i] + b[i] * w[i]
-            s[i] += beta[i] * (g[i] - s[i])
+        w0, w1, w2 = w
+        g0 = g[0] = a[0] * g[0] + b[0] * w0
+        g1 = g[1] = a[1] * g[1] + b[1] * w1
+        g2 = g[2] = a[2] * g[2] + b[2] * w2
+        s0 = s[0] = s[0] + beta[0] * (g0 - s[0])
+        s1 = s[1] = s[1] + beta[1] * (g1 - s[1])
+        s2 = s[2] = s[2] + beta[2] * (g2 - s[2])
         if self._fast:
-            wf = rng.standard_normal(3)
+            f0, f1, f2 = rng.standard_normal(3).tolist()
             af, bf = self._af, self._bf
-            for i in range(3):
-                q[i] = af[i] * q[i] + bf[i] * wf[i]
-        self.value = (mean[0] + s[0] + q[0], mean[1] + s[1] + q[1], mean[2] + s[2] + q[2])
+            q[0] = af[0] * q[0] + bf[0] * f0
+            q[1] = af[1] * q[1] + bf[1] * f1
+            q[2] = af[2] * q[2] + bf[2] * f2
+        self.value = (mean[0] + s0 + q[0], mean[1] + s1 + q[1], mean[2] + s2 + q[2])
         return self.value
 
 
@@ -220,19 +227,19 @@ class Estimator:
         _, pos, vel, q, omega = truth
         normal = self._rng.standard_normal
         if t_us >= self._next_pos_us:
-            ep = self._pos.step(normal(3), self._rng)
-            ev = self._vel.step(normal(3), self._rng)
+            ep = self._pos.step(normal(3).tolist(), self._rng)  # plain floats: the same values
+            ev = self._vel.step(normal(3).tolist(), self._rng)
             self.pos_ned_m = (pos[0] + ep[0], pos[1] + ep[1], pos[2] + ep[2])
             self.vel_ned_m_s = (vel[0] + ev[0], vel[1] + ev[1], vel[2] + ev[2])
             self.t_position_us = t_us
             self._next_pos_us = (t_us // self._pos_us + 1) * self._pos_us
         if t_us >= self._next_att_us:
-            ea = self._att.step(normal(3), self._rng)
+            ea = self._att.step(normal(3).tolist(), self._rng)
             roll, pitch, yaw = euler_from_quat(q)
             self.q_ned_frd = quat_from_euler(roll + ea[0], pitch + ea[1], yaw + ea[2])
             sig = self.cfg.gyro_noise_rad_s
             if sig > 0.0:
-                wn = normal(3)
+                wn = normal(3).tolist()
                 self.omega_frd_rad_s = (omega[0] + sig * wn[0], omega[1] + sig * wn[1], omega[2] + sig * wn[2])
             else:
                 self.omega_frd_rad_s = omega

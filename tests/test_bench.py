@@ -19,7 +19,8 @@ CONTROLLER = [f"controller.{v}_{o}_step_us" for v in ("robust", "paper", "pid") 
 EXPECTED = [
     *CONTROLLER, "ndo.step_us", "paper_sim.wall_s", "paper_sim.x_realtime",
     *(f"physics.{c}_step_us" for c in ("hover", "wind", "wind_disturbances", "aggressive")),
-    "mock_lockstep.alone_x_realtime", "mock_lockstep.alone_us_per_frame", "mock_lockstep.closed_loop_udp_x_realtime",
+    "mock_lockstep.alone_x_realtime", "mock_lockstep.alone_us_per_frame",
+    "mock_lockstep.alone_default_estimator_x_realtime", "mock_lockstep.closed_loop_udp_x_realtime",
     "mock_lockstep.closed_loop_mock_own_x_realtime", "mock_lockstep.free_run_x_realtime",
     "daemon_lockstep_250hz.x_realtime", "daemon_lockstep_250hz.sim_s", "daemon_lockstep_250hz.latency_p99_ms",
     "replay.mcap_exact_compare_only_x_realtime", "replay.mcap_exact_with_out_x_realtime",

@@ -1,8 +1,9 @@
 """Lockstep speed of the mock: ``python -m offboard.bench.mock [--seconds 20] [--profile]``.
 
 1 kHz physics, PX4 personality, 250 Hz telemetry (ATTITUDE and LOCAL_POSITION_NED raised to 250 Hz
-on top of PX4's onboard defaults, as an offboard controller would), lockstep frames of 4 ms. Three
-figures, simulated seconds per wall second:
+on top of PX4's onboard defaults, as an offboard controller would), lockstep frames of 4 ms, the
+estimator ideal (telemetry = truth, :func:`sitl_mock.testing.mock_config`'s default, as in the
+protocol tests) unless said otherwise. Figures, simulated seconds per wall second:
 
 (a) **mock alone in lockstep** — the figure the issue's "≥ 50× real time" target is about. The
     grants come from an in-process source on the same event loop and core that does nothing but
@@ -12,6 +13,9 @@ figures, simulated seconds per wall second:
     encoding, its event-loop round trips, and its ``sendto`` calls (the datagrams go to a UDP
     port nobody reads). Only the other side's work — a controller decoding ~4 messages per frame
     and the kernel delivering them — is left out, because that is not the mock's.
+(a') the same with the shipped default estimator (``estimator.model: ekf``, the EKF-like error model
+    of ``config/mock/px4.yaml``, what ``offboard demo`` and the daemon bench fly):
+    ``alone_default_estimator_x_realtime``.
 (b) **closed loop over UDP** with a trivial scripted controller
     (:class:`sitl_mock.testing.LockstepController`) on the same core: what a Python client sees.
     Also printed: the mock's own share of that run (its ``_advance`` and input ``dispatch``).
@@ -156,9 +160,11 @@ def run(seconds: float = 20.0, frame_ms: int = 4, extra_sets: list[str] | None =
     """(a), (b) and (c) above, each for *seconds* simulated: real-time factors and what goes with them."""
     sets = list(extra_sets or [])
     sim_a, wall_a, _ = asyncio.run(mock_alone(seconds, frame_ms, sets))
+    sim_e, wall_e, _ = asyncio.run(mock_alone(seconds, frame_ms, [*sets, "estimator.model=ekf"]))
     sim_b, wall_b, mock_b, received = asyncio.run(closed_loop(seconds, frame_ms, sets))
     return {"frame_ms": float(frame_ms), "sim_s": sim_a,
             "alone_x_realtime": sim_a / wall_a, "alone_us_per_frame": 1e6 * wall_a / (sim_a * 1000 / frame_ms),
+            "alone_default_estimator_x_realtime": sim_e / wall_e,
             "closed_loop_udp_x_realtime": sim_b / wall_b, "closed_loop_mock_own_x_realtime": sim_b / mock_b,
             "closed_loop_mock_share_percent": 100 * mock_b / wall_b,
             "closed_loop_messages_per_sim_s": received / sim_b,
@@ -188,7 +194,8 @@ def main(argv: list[str] | None = None) -> None:
     r = run(args.seconds, args.frame_ms, args.set)
     print(head)
     print(f"  (a) mock alone in lockstep:        {r['alone_x_realtime']:6.1f}x real time ({r['sim_s']:.1f} s, "
-          f"{r['alone_us_per_frame']:.0f} us per frame) <- the issue's >= 50x target")
+          f"{r['alone_us_per_frame']:.0f} us per frame) <- the issue 13 target: >= 100x")
+    print(f"  (a') the same, default estimator:  {r['alone_default_estimator_x_realtime']:6.1f}x real time")
     print(f"  (b) closed loop over UDP:          {r['closed_loop_udp_x_realtime']:6.1f}x real time "
           f"({r['closed_loop_messages_per_sim_s']:.0f} messages per simulated second to a trivial Python controller)")
     print(f"      the mock's own work in (b):    {r['closed_loop_mock_own_x_realtime']:6.1f}x real time "
