@@ -104,9 +104,12 @@ class Noise:
 DisturbanceSpec = Cosine | Constant | Step | Gust | Noise
 
 
+_ALL = tuple(range(6))
+
+
 def channel_indices(channels: list[str]) -> tuple[int, ...]:
     if "all" in channels:
-        return tuple(range(6))
+        return _ALL
     return tuple(sorted({CHANNEL_NAMES.index(c) for c in channels}))
 
 
@@ -139,6 +142,9 @@ class DisturbanceSet:
         out = list(self._held)
         for at, idx in self._smooth_at:
             v = at(t_s)
+            if idx is _ALL:  # every channel, in order: the same additions as the loop below
+                out = [o + v for o in out]
+                continue
             for i in idx:
                 out[i] += v
         return out

@@ -21,8 +21,10 @@ def rotor_speeds_rad_s(u: tuple[float, float, float, float], p: VehicleParams) -
     b, d = p.thrust_coeff_n_per_rad2_s2, p.drag_coeff_n_m_per_rad2_s2
     total, a, c_, yaw = u[0] / b, u[1] / b, u[2] / b, u[3] / d
     w13, w24 = (total + yaw) / 2.0, (total - yaw) / 2.0
-    sq = ((w13 - a) / 2.0, (w24 - c_) / 2.0, (w13 + a) / 2.0, (w24 + c_) / 2.0)
-    return tuple(math.sqrt(x) if x > 0.0 else 0.0 for x in sq)
+    s1, s2, s3, s4 = (w13 - a) / 2.0, (w24 - c_) / 2.0, (w13 + a) / 2.0, (w24 + c_) / 2.0
+    sqrt = math.sqrt
+    return (sqrt(s1) if s1 > 0.0 else 0.0, sqrt(s2) if s2 > 0.0 else 0.0, sqrt(s3) if s3 > 0.0 else 0.0,
+            sqrt(s4) if s4 > 0.0 else 0.0)
 
 
 class PaperPlant:
@@ -37,6 +39,8 @@ class PaperPlant:
             raise ValueError(f"the paper's state has 12 entries, got {len(self.x)}")
         self.t_s = t0_s
         self.omega_rad_s = 0.0
+        self._eq1_of: VehicleParams | None = None  # the params _eq1 was computed from
+        self._eq1 = (0.0,) * 9
 
     @classmethod
     def from_state(cls, params: VehicleParams, state: VehicleState,
@@ -85,10 +89,12 @@ class PaperPlant:
         dist.begin_step()
         t, h = self.t_s, dt_s
         hh = 0.5 * h
-        neg_g = -p.gravity_m_s2
-        a1, a2, a3, a4, a5 = p.a1, p.a2, p.a3, p.a4, p.a5
+        if self._eq1_of is not p:  # eq. 1's coefficients are properties of the (frozen) params: once
+            self._eq1 = (-p.gravity_m_s2, p.a1, p.a2, p.a3, p.a4, p.a5, p.b1, p.b2, p.b3)
+            self._eq1_of = p
+        neg_g, a1, a2, a3, a4, a5, b1, b2, b3 = self._eq1
         # Constant over the step: b·τ (the torque terms of eq. 1).
-        bt1, bt2, bt3 = p.b1 * u[1], p.b2 * u[2], p.b3 * u[3]
+        bt1, bt2, bt3 = b1 * u[1], b2 * u[2], b3 * u[3]
         cos, sin = math.cos, math.sin
         d_start, d_mid, d_end = dist.at(t), dist.at(t + hh), dist.at(t + h)
 

@@ -68,6 +68,8 @@ class NdoSbcController:
         model = cfg.model
         self._m = model.mass_kg
         self._g = model.gravity_m_s2
+        #: Paper eq. 1 coefficients a1..a5, b1..b3 (properties of the frozen model, computed once).
+        self._eq1 = (model.a1, model.a2, model.a3, model.a4, model.a5, model.b1, model.b2, model.b3)
         self.thrust_model = ThrustModel.from_vehicle(cfg.thrust_model, model)
         lim = cfg.limits
         self._limits = lim.enabled
@@ -158,7 +160,6 @@ class NdoSbcController:
         self._t_prev = t_s
         self._ts_prev = ts
         m, grav = self._m, self._g
-        model = self.cfg.model
         px, py, pz = state.pos_enu_m
         vx, vy, vz = state.vel_enu_m_s
         phi, theta, psi = state.euler_rad
@@ -234,12 +235,13 @@ class NdoSbcController:
         att_sat = False
         if torque_mode:
             omega = state.rotor_gyro_rad_s
-            f_r = model.a1 * dtheta * dpsi + model.a2 * dtheta * omega
-            f_p = model.a3 * dphi * dpsi + model.a4 * dphi * omega
-            f_w = model.a5 * dphi * dtheta
-            u2, e1r, e2r, sr, al_r = ch_r.law(phi, dphi, rr, rdr, rddr, f_r, model.b1, dh[3])
-            u3, e1p, e2p, sp, al_p = ch_p.law(theta, dtheta, rp, rdp, rddp, f_p, model.b2, dh[4])
-            u4, e1w, e2w, sw, al_w = ch_w.law(psi, dpsi, rw, rdw, rddw, f_w, model.b3, dh[5])
+            a1, a2, a3, a4, a5, b1, b2, b3 = self._eq1
+            f_r = a1 * dtheta * dpsi + a2 * dtheta * omega
+            f_p = a3 * dphi * dpsi + a4 * dphi * omega
+            f_w = a5 * dphi * dtheta
+            u2, e1r, e2r, sr, al_r = ch_r.law(phi, dphi, rr, rdr, rddr, f_r, b1, dh[3])
+            u3, e1p, e2p, sp, al_p = ch_p.law(theta, dtheta, rp, rdp, rddp, f_p, b2, dh[4])
+            u4, e1w, e2w, sw, al_w = ch_w.law(psi, dpsi, rw, rdw, rddw, f_w, b3, dh[5])
             if self._limits:
                 u2, s2 = _clamp(u2, -self._u_rp_max, self._u_rp_max)
                 u3, s3 = _clamp(u3, -self._u_rp_max, self._u_rp_max)
@@ -247,7 +249,7 @@ class NdoSbcController:
                 att_sat = s2 or s3 or s4
             u_att: tuple[float, float, float] | None = (u2, u3, u4)
             body = euler_rates_to_body_rates(phi, theta, al_r, al_p, al_w)
-            w_att = (f_r + model.b1 * u2, f_p + model.b2 * u3, f_w + model.b3 * u4)
+            w_att = (f_r + b1 * u2, f_p + b2 * u3, f_w + b3 * u4)
         else:
             w_att = (0.0, 0.0, 0.0)
             e1r, e2r, sr, al_r = ch_r.stage1(phi, dphi, rr, rdr)

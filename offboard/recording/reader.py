@@ -340,16 +340,18 @@ class McapRecording:
         for rec in self._records(keep=keep if wanted is not None else None):
             if type(rec) is RawMessage or isinstance(rec, Message):
                 cid = rec.channel_id
-                how = seen.get(cid, False)
-                if how is False:
+                how = seen.get(cid)
+                if how is None:
+                    if cid in seen:
+                        continue  # a channel not wanted
                     ch = self.channels.get(cid)
                     if ch is None:
                         self._problem(f"message on unknown channel {cid}")
                         continue
                     how = seen[cid] = None if wanted is not None and ch.topic not in wanted else \
                         (ch.topic, ch.message_encoding == "json" and (to_decode is None or ch.topic in to_decode))
-                if how is None:
-                    continue
+                    if how is None:
+                        continue
                 topic, as_json = how
                 counts[topic] += 1
                 data = None
