@@ -112,7 +112,9 @@ class TimeBase:
 
 
 def _finite(*values: float) -> bool:
-    return all(math.isfinite(v) for v in values)
+    # One isfinite on the sum decides nearly always (NaN or ±inf anywhere makes it non-finite); a
+    # sum that overflowed is checked value by value.
+    return math.isfinite(sum(values)) or all(math.isfinite(v) for v in values)
 
 
 class StateAssembler:
