@@ -22,6 +22,7 @@ EXPECTED = [
     "mock_lockstep.alone_x_realtime", "mock_lockstep.alone_us_per_frame",
     "mock_lockstep.alone_default_estimator_x_realtime", "mock_lockstep.closed_loop_udp_x_realtime",
     "mock_lockstep.closed_loop_mock_own_x_realtime", "mock_lockstep.free_run_x_realtime",
+    "mock_lockstep.handshake_raw_us", "mock_lockstep.handshake_mavconnection_us",
     "daemon_lockstep_250hz.x_realtime", "daemon_lockstep_250hz.sim_s", "daemon_lockstep_250hz.latency_p99_ms",
     "replay.mcap_exact_compare_only_x_realtime", "replay.mcap_exact_with_out_x_realtime",
     "replay.tlog_openloop_with_out_x_realtime", "dataflash_replay.x_realtime", "dataflash_replay.cpu_x_realtime",

@@ -20,6 +20,10 @@ protocol tests) unless said otherwise. Figures, simulated seconds per wall secon
     (:class:`sitl_mock.testing.LockstepController`) on the same core: what a Python client sees.
     Also printed: the mock's own share of that run (its ``_advance`` and input ``dispatch``).
 (c) **free-running**, nobody granting or listening, at an unlimited speedup.
+(d) the floor of (b)'s hand-shake: one loopback UDP round trip between two endpoints on one event
+    loop that do nothing but answer, with bare asyncio protocols (``handshake_raw_us``) and through
+    two :class:`~offboard.mavlink.connection.MavConnection` readers (``handshake_mavconnection_us``:
+    the bounded queue and the reader task each datagram passes, as every link here does).
 
 ``--profile`` runs (a) under cProfile and prints the top functions.
 """
@@ -36,7 +40,8 @@ import time
 from typing import Any
 
 from offboard.mavlink.codec import MavCodec
-from sitl_mock.testing import GCS_COMPID, GCS_SYSID, Gcs, LockstepController, mock_config
+from offboard.mavlink.connection import MavConnection
+from sitl_mock.testing import GCS_COMPID, GCS_SYSID, Gcs, LockstepController, free_port, mock_config
 from sitl_mock.vehicle import MockVehicle
 
 _STREAMS = ["px4.streams.ATTITUDE=250", "px4.streams.LOCAL_POSITION_NED=250"]
@@ -156,6 +161,63 @@ async def free_run(seconds: float, extra_sets: list[str]) -> float:
         return veh.sim_time_s / (time.perf_counter() - t0)
 
 
+async def _round_trip_raw(n: int) -> float:
+    """(d), bare asyncio: seconds per round trip of a 60-byte datagram."""
+    loop = asyncio.get_running_loop()
+    done: asyncio.Future[None] = loop.create_future()
+    count = [0]
+
+    class Echo(asyncio.DatagramProtocol):
+        def connection_made(self, transport: Any) -> None:
+            self.transport = transport
+
+        def datagram_received(self, data: bytes, addr: Any) -> None:
+            count[0] += 1
+            if count[0] >= n:
+                if not done.done():
+                    done.set_result(None)
+                return
+            self.transport.sendto(data, addr)
+
+    p_a, p_b = free_port(), free_port()
+    ta, _ = await loop.create_datagram_endpoint(Echo, local_addr=("127.0.0.1", p_a))
+    tb, _ = await loop.create_datagram_endpoint(Echo, local_addr=("127.0.0.1", p_b))
+    try:
+        t0 = time.perf_counter()
+        ta.sendto(b"x" * 60, ("127.0.0.1", p_b))
+        await done
+        return (time.perf_counter() - t0) / n
+    finally:
+        ta.close()
+        tb.close()
+
+
+async def _round_trip_mavconnection(n: int) -> float:
+    """(d), through two MavConnection readers: seconds per round trip of one SYSTEM_TIME frame."""
+    p_a, p_b = free_port(), free_port()
+    a = MavConnection(f"udpin:127.0.0.1:{p_a}", 1, 1, remotes=[("127.0.0.1", p_b)])
+    b = MavConnection(f"udpin:127.0.0.1:{p_b}", 2, 2, remotes=[("127.0.0.1", p_a)])
+    done: asyncio.Future[None] = asyncio.get_running_loop().create_future()
+    count = [0]
+    frame = a.codec.encode(a.mav.system_time_encode(0, 1))
+
+    def on_a(chunk: Any) -> None:
+        count[0] += 1
+        if count[0] >= n:
+            if not done.done():
+                done.set_result(None)
+        else:
+            a.transport.send(frame)
+
+    a.rx_interceptor = on_a
+    b.rx_interceptor = lambda chunk: b.transport.send(frame)
+    async with a, b:
+        t0 = time.perf_counter()
+        a.transport.send(frame)
+        await done
+        return (time.perf_counter() - t0) / n
+
+
 def run(seconds: float = 20.0, frame_ms: int = 4, extra_sets: list[str] | None = None) -> dict[str, float]:
     """(a), (b) and (c) above, each for *seconds* simulated: real-time factors and what goes with them."""
     sets = list(extra_sets or [])
@@ -168,7 +230,9 @@ def run(seconds: float = 20.0, frame_ms: int = 4, extra_sets: list[str] | None =
             "closed_loop_udp_x_realtime": sim_b / wall_b, "closed_loop_mock_own_x_realtime": sim_b / mock_b,
             "closed_loop_mock_share_percent": 100 * mock_b / wall_b,
             "closed_loop_messages_per_sim_s": received / sim_b,
-            "free_run_x_realtime": asyncio.run(free_run(seconds, sets))}
+            "free_run_x_realtime": asyncio.run(free_run(seconds, sets)),
+            "handshake_raw_us": 1e6 * asyncio.run(_round_trip_raw(10_000)),
+            "handshake_mavconnection_us": 1e6 * asyncio.run(_round_trip_mavconnection(5_000))}
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -202,6 +266,8 @@ def main(argv: list[str] | None = None) -> None:
           f"({r['closed_loop_mock_share_percent']:.0f} % of the wall time; the rest is the controller, the event "
           "loop and the sockets)")
     print(f"  (c) free-running, nobody listening: {r['free_run_x_realtime']:5.1f}x real time")
+    print(f"  (d) one loopback UDP round trip, nothing else: {r['handshake_raw_us']:.1f} us with bare asyncio "
+          f"protocols, {r['handshake_mavconnection_us']:.1f} us through two MavConnection readers")
 
 
 if __name__ == "__main__":
