@@ -170,3 +170,31 @@ def test_udp_send_serves_the_live_peers_new_ones_at_once_stale_ones_never(monkey
     now[0] = 110.5
     assert send() == [("127.0.0.1", 1)]
     assert t.stats.chunks_out == 14 and t.stats.no_peer == 0
+
+
+async def test_the_reader_delivers_in_order_and_stops_at_a_raising_hook() -> None:
+    """Every datagram is decoded in arrival order, the chunk hooks around it; a hook that raises ends
+    the reading (as a reader task ended with it): later datagrams are not decoded, the exception is
+    kept in ``reader_error``, and closing still works. A transport that closes ends the subscriptions."""
+    p_a, p_b = free_port(), free_port()
+    a = MavConnection(f"udpin:127.0.0.1:{p_a}", 1, 1, remotes=[("127.0.0.1", p_b)])
+    b = MavConnection(f"udpin:127.0.0.1:{p_b}", 2, 2)
+    seen: list[int] = []
+
+    def hook(msg: object, chunk: Chunk) -> None:
+        seen.append(msg.time_boot_ms)  # type: ignore[attr-defined]
+        if msg.time_boot_ms == 5:  # type: ignore[attr-defined]
+            raise RuntimeError("a broken hook")
+
+    b.on_message.append(hook)
+    async with a, b:
+        with b.subscribe({"SYSTEM_TIME"}) as sub:
+            for t in range(1, 9):
+                a.send(a.mav.system_time_encode(0, t))
+                await asyncio.sleep(0.01)
+            assert seen == [1, 2, 3, 4, 5] and isinstance(b.reader_error, RuntimeError)
+            assert [sub.get_nowait().time_boot_ms for _ in range(4)] == [1, 2, 3, 4]  # type: ignore[union-attr]
+        with a.subscribe() as sub_a:
+            a.transport.close()
+            await asyncio.sleep(0.01)
+            assert sub_a.closed

@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import asyncio
 import collections
-import contextlib
 from collections.abc import AsyncIterator, Callable, Iterable
 from typing import Any
 
@@ -111,7 +110,10 @@ class MavConnection:
         self._subs: set[Subscription] = set()
         #: Messages dropped by full subscription queues, all subscriptions of this connection.
         self.subscription_dropped = 0
-        self._reader: asyncio.Task[None] | None = None
+        #: Reading (between :meth:`open` and :meth:`close`, until the transport ends or a hook raised).
+        self._reading = False
+        #: The exception a hook raised, which ended the reading (None: none).
+        self.reader_error: Exception | None = None
         self.on_chunk: list[Callable[[Chunk], None]] = []
         self.on_message: list[Callable[[MAVLinkMessage, Chunk], None]] = []
         self.on_chunk_done: list[Callable[[Chunk], None]] = []
@@ -140,14 +142,13 @@ class MavConnection:
 
     async def open(self) -> None:
         await self.transport.open()
-        self._reader = asyncio.get_running_loop().create_task(self._read(), name=f"mavlink reader {self.endpoint}")
+        self._reading = True
+        self.transport.set_reader(self._drain)
 
     async def close(self) -> None:
-        if self._reader is not None:
-            self._reader.cancel()
-            with contextlib.suppress(asyncio.CancelledError, Exception):
-                await self._reader
-            self._reader = None
+        if self._reading:
+            self._reading = False
+            self.transport.set_reader(None)
         for sub in list(self._subs):
             sub.close()
         self.transport.close()
@@ -156,15 +157,34 @@ class MavConnection:
     def failed(self) -> BaseException | None:
         return self.transport.error
 
-    async def _read(self) -> None:
+    def _drain(self) -> None:
+        """The reader: every chunk waiting, in order (called by the transport when a reader task
+        awaiting ``recv()`` would have been woken, and doing what that task did — without a task
+        step and a future per datagram). Once the transport failed or closed and nothing waits,
+        every subscription ends; an exception from a hook ends the reading, as it ended the task."""
+        if not self._reading:
+            return
+        transport = self.transport
+        queue = transport._queue
         try:
-            while True:
-                chunk = await self.transport.recv()
+            while queue:
+                chunk = queue.popleft()
                 if self.rx_interceptor is not None:
                     self.rx_interceptor(chunk)
                 else:
                     self.dispatch(chunk)
-        except ConnectionError:
+        except Exception as exc:
+            self._reading = False
+            transport.set_reader(None)
+            self.reader_error = exc
+            return
+        except BaseException:
+            self._reading = False
+            transport.set_reader(None)
+            raise
+        if transport._closed or transport.error is not None:
+            self._reading = False
+            transport.set_reader(None)
             for sub in list(self._subs):
                 sub.close()
 

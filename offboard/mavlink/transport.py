@@ -23,6 +23,7 @@ import os
 import socket
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from offboard.mavlink.url import Endpoint, UrlError
@@ -66,6 +67,10 @@ class Transport:
         #: Futures of the :meth:`recv` calls waiting for a chunk (what an ``asyncio.Event`` would hold,
         #: without its per-wait bookkeeping: this wakes the reader once per datagram).
         self._waiters: list[asyncio.Future[None]] = []
+        #: A consumer that drains the queue in a loop callback instead of awaiting :meth:`recv`
+        #: (:meth:`set_reader`), and that callback when it is due.
+        self._on_ready: Callable[[], None] | None = None
+        self._ready_handle: asyncio.Handle | None = None
         self._closed = False
         self.error: BaseException | None = None
 
@@ -81,10 +86,32 @@ class Transport:
         q.append(Chunk(data, time.monotonic(), datagram, peer))
         if len(q) > self.stats.queue_peak:
             self.stats.queue_peak = len(q)
-        if self._waiters:
+        if self._on_ready is not None:
+            if self._ready_handle is None:
+                self._ready_handle = asyncio.get_running_loop().call_soon(self._run_ready)
+        elif self._waiters:
             self._wake()
 
+    def set_reader(self, on_ready: Callable[[], None] | None) -> None:
+        """Have *on_ready* called (on the next event-loop iteration, once however many chunks come
+        in meanwhile) whenever chunks wait or the transport failed or closed — the moment a task
+        awaiting :meth:`recv` would be woken, without the task: it drains :attr:`_queue` itself.
+        It is scheduled once at once, as a reader task's first step would be. None: stop."""
+        self._on_ready = on_ready
+        if self._ready_handle is not None:
+            self._ready_handle.cancel()
+            self._ready_handle = None
+        if on_ready is not None:
+            self._ready_handle = asyncio.get_running_loop().call_soon(self._run_ready)
+
+    def _run_ready(self) -> None:
+        self._ready_handle = None
+        if self._on_ready is not None:
+            self._on_ready()
+
     def _wake(self) -> None:
+        if self._on_ready is not None and self._ready_handle is None:
+            self._ready_handle = asyncio.get_running_loop().call_soon(self._run_ready)
         waiters, self._waiters = self._waiters, []
         for fut in waiters:
             if not fut.done():
