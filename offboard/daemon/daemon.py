@@ -173,6 +173,42 @@ class DaemonResult:
     link_stats: dict[str, Any]
 
 
+
+class _Changed:
+    """What ``_until`` waits on: woken by :meth:`set` (every message from the vehicle) or after its own
+    timeout, whichever comes first — an ``asyncio.Event`` cleared before each wait plus an
+    ``asyncio.timeout`` around it, in the same order of wake-ups (waiters woken in the order they
+    began waiting, a timed-out one alone), without a timeout block per message."""
+
+    __slots__ = ("_waiters",)
+
+    def __init__(self) -> None:
+        self._waiters: list[asyncio.Future[None]] = []
+
+    def set(self) -> None:
+        waiters, self._waiters = self._waiters, []
+        for fut in waiters:
+            if not fut.done():
+                fut.set_result(None)
+
+    async def wait(self, timeout_s: float) -> None:
+        """Until the next :meth:`set`, or *timeout_s* (wall clock) have passed."""
+        loop = asyncio.get_running_loop()
+        fut = loop.create_future()
+        self._waiters.append(fut)
+        timer = loop.call_later(timeout_s, _wake, fut)
+        try:
+            await fut
+        finally:
+            timer.cancel()
+            if fut in self._waiters:
+                self._waiters.remove(fut)
+
+
+def _wake(fut: asyncio.Future[None]) -> None:
+    if not fut.done():
+        fut.set_result(None)
+
 class OffboardDaemon:
     def __init__(self, settings: DaemonSettings, mission: Mission, url: str, *, lockstep: bool = False,
                  stop: asyncio.Event | None = None, remotes: tuple[tuple[str, int], ...] = (),
@@ -211,7 +247,7 @@ class OffboardDaemon:
         self._setpoint: RateSetpoint = IDLE
         self._streaming = True
         self._frame = asyncio.Event()
-        self._changed = asyncio.Event()
+        self._changed = _Changed()
         self._offboard_t0: float | None = None
         self._reason = ""
         self._law_stop: str | None = None
@@ -296,10 +332,7 @@ class OffboardDaemon:
             remaining = deadline - clock.now()
             if remaining <= 0 or time.monotonic() > wall_deadline:
                 return False
-            self._changed.clear()
-            with contextlib.suppress(TimeoutError):
-                async with asyncio.timeout(min(remaining, 0.1)):  # not wait_for: it can swallow a cancel
-                    await self._changed.wait()
+            await self._changed.wait(min(remaining, 0.1))
         return True
 
     async def _await_mode(self, name: str, armed: bool | None = None, timeout_s: float | None = None) -> bool:

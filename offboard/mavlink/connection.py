@@ -65,6 +65,8 @@ class Subscription:
 
     async def get(self, timeout_s: float | None = None) -> MAVLinkMessage:
         """The next message; TimeoutError after *timeout_s* (wall clock); ConnectionError once closed."""
+        if self._queue:  # one waiting: what the timed wait below would return at once, without its timer
+            return self._queue.popleft()
         async with asyncio.timeout(timeout_s):
             while not self._queue:
                 if self.closed:
