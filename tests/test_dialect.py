@@ -133,7 +133,7 @@ def test_real_recordings_still_replay_bit_for_bit(prefix: str) -> None:
 def test_every_message_type_encodes_and_decodes_as_pymavlink_does() -> None:
     """The codec's own packing and unpacking (per-layout generated for messages with arrays and
     strings) against pymavlink's pack() and decode(), for every message of the dialect with random
-    field values: the same bytes, and message objects with the same attributes."""
+    field values: the same bytes, and message objects with the same attributes, in the same order."""
     rng = random.Random(0)
     ours, peer = MavCodec(1, 1), MavCodec(2, 2)
     with_arrays = 0
@@ -161,6 +161,8 @@ def test_every_message_type_encodes_and_decodes_as_pymavlink_does() -> None:
         want = mavlink.MAVLink(None).decode(bytearray(ref))
         assert {k: v for k, v in vars(got).items() if k != "_header"} == \
             {k: v for k, v in vars(want).items() if k != "_header"}, cls.msgname
+        assert list(vars(got)) == list(vars(want)), cls.msgname  # the same attributes in the same order
+        assert [type(v) for v in vars(got).values()] == [type(v) for v in vars(want).values()], cls.msgname
         assert vars(got._header) == vars(want._header), cls.msgname
         with_arrays += bool(_layout(cls).arrays)
     assert with_arrays > 50  # the generated flattening was exercised
