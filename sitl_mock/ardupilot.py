@@ -34,8 +34,8 @@ from typing import ClassVar
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from offboard.frames import quat_mul
 from sitl_mock import telemetry as tm
+from sitl_mock.ac_attitude import BodyRateInput
 from sitl_mock.autopilot import (
     ATTITUDE_IGNORE,
     PITCH_RATE_IGNORE,
@@ -46,6 +46,7 @@ from sitl_mock.autopilot import (
     Msg,
     ParamSpec,
 )
+from sitl_mock.config import MockConfig
 from sitl_mock.guidance import IDLE, ZERO3, Command, Quat, Vec3, level_quat, yaw_ned_of
 from sitl_mock.personality import LinkPort as Link
 from sitl_mock.personality import VehiclePort, register
@@ -72,30 +73,30 @@ STREAM_GROUPS: dict[int, tuple[str, ...]] = {
     mavlink.MAV_DATA_STREAM_EXTRA3: ("SYSTEM_TIME", "BATTERY_STATUS"),
 }
 #: Parameter types (ParametersG2 / Parameters.cpp): GUID_OPTIONS AP_Int32, DISARM_DELAY AP_Int8.
-_PARAM_TYPES = {"GUID_OPTIONS": mavlink.MAV_PARAM_TYPE_INT32, "DISARM_DELAY": mavlink.MAV_PARAM_TYPE_INT8}
+_PARAM_TYPES = {"GUID_OPTIONS": mavlink.MAV_PARAM_TYPE_INT32, "DISARM_DELAY": mavlink.MAV_PARAM_TYPE_INT8,
+                "ATC_ANGLE_BOOST": mavlink.MAV_PARAM_TYPE_INT8}
 _NEEDS_EKF = frozenset({mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
                         mavlink.MAVLINK_MSG_ID_HOME_POSITION})
-
-
-#: AC_AttitudeControl's rate-input time constant when the mode sets none (``MAX(input_tc, 0.01)``), s.
-_INPUT_TC_S = 0.01
 
 
 def _finite(*v: float) -> bool:
     return all(math.isfinite(x) for x in v)
 
 
-def _integrate(q: Quat, omega_frd_rad_s: Vec3, dt_s: float) -> Quat:
-    """q ⊗ exp(½ ω dt): the attitude after turning at body rates ω for dt, normalized."""
-    wx, wy, wz = omega_frd_rad_s
-    n = math.sqrt(wx * wx + wy * wy + wz * wz)
-    if n < 1e-12:
-        return q
-    half = 0.5 * n * dt_s
-    s = math.sin(half) / n
-    r = quat_mul(q, (math.cos(half), wx * s, wy * s, wz * s))
-    m = math.sqrt(sum(c * c for c in r))
-    return (r[0] / m, r[1] / m, r[2] / m, r[3] / m)
+def _rate_yaw_p(cfg: MockConfig) -> float:
+    """ATC_RAT_YAW_P: the vehicle's rate loop's yaw P (it bounds the heading error)."""
+    af = cfg.plant.airframe
+    return af.rate_control.p[2] if af is not None else 0.0
+
+
+def body_rate_input(cfg: MockConfig) -> BodyRateInput:
+    """ArduCopter's body-rate input path with *cfg*'s parameters: ATC_ANG_*_P (``position_control.att_p``),
+    ATC_ACCEL_R/P/Y_MAX (``ardupilot.params``, cdeg/s²) and the vehicle's ATC_RAT_YAW_P."""
+    assert cfg.ardupilot is not None
+    p = cfg.ardupilot.params
+    accel = (math.radians(p.ATC_ACCEL_R_MAX / 100.0), math.radians(p.ATC_ACCEL_P_MAX / 100.0),
+             math.radians(p.ATC_ACCEL_Y_MAX / 100.0))
+    return BodyRateInput(cfg.position_control.att_p, accel, _rate_yaw_p(cfg))
 
 
 @register("ardupilot")
@@ -117,14 +118,11 @@ class ArduPilot(Autopilot):
         self.guided_sub = "pos"
         self._angle_q: Quat | None = None
         self._angle_rates: Vec3 = ZERO3
-        #: AC_AttitudeControl's attitude target (FRD→NED) and shaped body-rate target (rad/s), for body-rate
-        #: attitude targets (attitude ignored): see :meth:`_body_rate_control`.
-        self._att_target: Quat = (1.0, 0.0, 0.0, 0.0)
-        self._rate_target: Vec3 = ZERO3
-        self._accel_max = (0.0, 0.0, 0.0)
+        #: AC_AttitudeControl's body-rate input path (attitude target, shaped rate target) for body-rate
+        #: attitude targets (attitude ignored): :mod:`sitl_mock.ac_attitude`.
+        self._rate_input = body_rate_input(self.cfg)
         for name in ("ATC_ACCEL_R_MAX", "ATC_ACCEL_P_MAX", "ATC_ACCEL_Y_MAX"):
-            self.params[name].on_set = lambda v: self._cache_accel()
-        self._cache_accel()
+            self.params[name].on_set = lambda v: self._rate_input.set_accel_max(self._accel_max(), self._rate_yaw_p())
         self._angle_value = 0.0  # thrust (use_thrust) or climb rate up, m/s
         self._angle_use_thrust = False
         self._angle_t_us = 0
@@ -132,6 +130,9 @@ class ArduPilot(Autopilot):
         self._z_target = 0.0
         self._takeoff_alt_m = acfg.default_takeoff_alt_m
         self._landed_us = 0
+        #: Arming time, µs, and AP_Motors' spool state: 0 ground idle … 1 THROTTLE_UNLIMITED (see _fly_angle).
+        self._arm_us = 0
+        self._spool = 0.0
         self.enter_task("idle", 0)
 
     # ------------------------------------------------------------------ state reporting
@@ -314,8 +315,7 @@ class ArduPilot(Autopilot):
             self.enter_task("angle", self.veh.t_us)
             self._z_target = self.nav.pos_ned_m[2]
             # AC_AttitudeControl starts its targets from where the vehicle is (by its estimate).
-            self._att_target = self.nav.q_ned_frd
-            self._rate_target = self.nav.omega_frd_rad_s
+            self._rate_input.reset(self.nav.q_ned_frd, self.nav.omega_frd_rad_s)
         if self._angle_use_thrust and not use_thrust:
             self._z_target = self.nav.pos_ned_m[2]
         self._angle_q, self._angle_rates, self._angle_value = q, rates, value
@@ -375,6 +375,7 @@ class ArduPilot(Autopilot):
                     self.statustext("Arm: Mode not armable", mavlink.MAV_SEVERITY_CRITICAL)
                     return R.MAV_RESULT_FAILED
             self.set_armed(True, "mavlink")
+            self._arm_us, self._spool = self.veh.t_us, 0.0
             self._landed_us = 0
             self._was_landed = self.phys.landed
             self._enter_mode()
@@ -444,43 +445,61 @@ class ArduPilot(Autopilot):
         return cmd
 
     def _fly_angle(self, t_us: int) -> Command:
-        """``ModeGuided::angle_control_run``: user rates/attitude, thrust or climb rate."""
+        """``ModeGuided::angle_control_run``: user rates/attitude, thrust or climb rate.
+
+        On the ground (``land_complete``) a positive demand first spools the motors up: no output
+        for ARMING_DELAY_SEC after arming (``Copter::motors_output``: the motor interlock), then
+        MOT_SPOOL_TIME of ``zero_throttle_and_relax_ac`` while AP_Motors spools to THROTTLE_UNLIMITED;
+        a non-positive demand spools them down (``make_safe_ground_handling``). Thrust (GUID_OPTIONS 8)
+        goes through ``set_throttle_out(thrust, apply_angle_boost=true)``: with ATC_ANGLE_BOOST it is
+        divided by the cosine of the tilt (``get_throttle_boosted``).
+        """
         phys = self.phys
         value = self._angle_value
-        if phys.landed and value <= 0.0:
-            return IDLE  # stays on the ground unless the demand is positive
+        nav = self.nav
+        if phys.landed:
+            dt = self.veh.dt_us * 1e-6
+            spool_s = float(self.param("MOT_SPOOL_TIME"))
+            step = dt / spool_s if spool_s > 0.0 else 1.0
+            if value <= 0.0:
+                self._spool = max(0.0, self._spool - step)
+                return IDLE  # stays on the ground unless the demand is positive
+            if t_us - self._arm_us < round(self.acfg.arming_delay_s * 1e6) or self._spool < 1.0:
+                if t_us - self._arm_us >= round(self.acfg.arming_delay_s * 1e6):
+                    self._spool = min(1.0, self._spool + step)
+                self._rate_input.reset(nav.q_ned_frd, nav.omega_frd_rad_s)  # relax the attitude controller
+                return IDLE
         if self._angle_q is None:
             rates = self._body_rate_control(self._angle_rates)
         else:
-            rates = self.guidance.attitude_rates(self.nav.q_ned_frd, self._angle_q, self._angle_rates)
+            rates = self.guidance.attitude_rates(nav.q_ned_frd, self._angle_q, self._angle_rates)
         if self._angle_use_thrust:
-            return max(0.0, value), rates
+            thrust = max(0.0, value)
+            if int(self.param("ATC_ANGLE_BOOST")):
+                _, qx, qy, _ = nav.q_ned_frd
+                cos_tilt = 1.0 - 2.0 * (qx * qx + qy * qy)  # cos of the thrust axis' tilt = cos roll cos pitch
+                thrust *= min(max(10.0 * cos_tilt, 0.0), 1.0) / min(max(cos_tilt, 0.1), 1.0)
+            return thrust, rates
         climb_down = -value
         self._z_target += climb_down * self.veh.dt_us * 1e-6
         self._z_target = min(self._z_target, 0.0)
         return self.guidance.climb_thrust(t_us, self.nav, self._z_target, climb_down), rates
 
-    def _cache_accel(self) -> None:
+    def _accel_max(self) -> Vec3:
         """ATC_ACCEL_R/P/Y_MAX, cdeg/s² → rad/s² (0: no limit)."""
-        self._accel_max = tuple(math.radians(float(self.param(n)) / 100.0)  # type: ignore[assignment]
-                                for n in ("ATC_ACCEL_R_MAX", "ATC_ACCEL_P_MAX", "ATC_ACCEL_Y_MAX"))
+        r, p, y = (math.radians(float(self.param(n)) / 100.0) for n in ("ATC_ACCEL_R_MAX", "ATC_ACCEL_P_MAX",
+                                                                            "ATC_ACCEL_Y_MAX"))
+        return (r, p, y)
+
+    def _rate_yaw_p(self) -> float:
+        return _rate_yaw_p(self.cfg)
 
     def _body_rate_control(self, rates_frd_rad_s: Vec3) -> Vec3:
-        """ArduCopter's ``AC_AttitudeControl::input_rate_bf_roll_pitch_yaw`` + ``attitude_controller_run_quat``:
-        the body-rate target is shaped (first order, ``_INPUT_TC_S``, then acceleration-limited by
-        ATC_ACCEL_*_MAX), integrated into an attitude target, and flown as that rate fed forward plus
-        ATC_ANG_*_P on the attitude error — so a lagging vehicle catches up with the integrated
-        target (the feed-forward is not rotated into the body frame: the error stays small)."""
-        dt = self.veh.dt_us * 1e-6
-        shaped = []
-        for k in range(3):
-            prev = self._rate_target[k]
-            want = prev + (rates_frd_rad_s[k] - prev) * min(1.0, dt / _INPUT_TC_S)
-            lim = self._accel_max[k] * dt
-            shaped.append(max(prev - lim, min(prev + lim, want)) if lim > 0.0 else want)
-        self._rate_target = (shaped[0], shaped[1], shaped[2])
-        self._att_target = _integrate(self._att_target, self._rate_target, dt)
-        return self.guidance.attitude_rates(self.nav.q_ned_frd, self._att_target, self._rate_target)
+        """ArduCopter's ``input_rate_bf_roll_pitch_yaw_rads`` + ``attitude_controller_run_quat`` on the
+        estimate (:class:`~sitl_mock.ac_attitude.BodyRateInput`): the command integrated into an
+        attitude target, flown as that rate fed forward plus ATC_ANG_*_P on the attitude error."""
+        nav = self.nav
+        return self._rate_input.update(rates_frd_rad_s, nav.q_ned_frd, nav.omega_frd_rad_s, self.veh.dt_us * 1e-6)
 
     def _fly_takeoff(self, t_us: int) -> Command:
         if self._task != "takeoff":  # spooling up since the ACK (task "idle"), then climbing

@@ -35,8 +35,12 @@ ardupilot:
     ATC_ACCEL_R_MAX: 110000.0    # cdeg/s^2, rate-target acceleration limits (ArduCopter defaults, as logged)
     ATC_ACCEL_P_MAX: 110000.0
     ATC_ACCEL_Y_MAX: 27000.0
+    MOT_SPOOL_TIME: 0.5          # s, as logged
+    ATC_ANGLE_BOOST: 1           # as logged: GUIDED's thrust is tilt-compensated (set_throttle_out, angle boost)
   ekf_ready_s: 5.0               # real SITL: 20-40 s; short so tests are quick
   takeoff_spool_s: 3.0           # observed: the climb starts ~3 s after the NAV_TAKEOFF ACK
+  arming_delay_s: 2.0            # ArduCopter config.h ARMING_DELAY_SEC: the motors stay off 2 s after arming; with
+                                 #   MOT_SPOOL_TIME the recorded GUIDED take-offs leave the ground 2.5-2.6 s after arming
   default_takeoff_alt_m: 2.5
   flight_sw_version: [4, 7, 0]
 position_control:                # ArduCopter AC_PosControl / AC_AttitudeControl defaults flown by the mock's PX4-structured
@@ -93,4 +97,5 @@ estimator:                       # EKF3 in SITL, fitted to ../shared/sitl/ardupi
     sigma: [0.0004, 0.0004, 0.0060]
     tau_s: [2.0, 2.0, 3.0]
     smooth_s: [0.02, 0.02, 0.02]
-  gyro_noise_rad_s: 0.002        # assumption: SITL's gyro noise is small; not measurable from the 10 Hz RATE log
+  gyro_noise_rad_s: 0.0002       # SITL's gyro: radians(0.04) U(-1, 1) per sample (SIM_GYR1_RND 0), then INS_GYRO_FILTER;
+                                 #   the probe's 400 Hz RATE log: sample-to-sample 0.0002-0.0003 rad/s (roll, pitch)
