@@ -1,8 +1,9 @@
 """Lockstep speed of the mock: ``python -m offboard.bench.mock [--seconds 20] [--profile]``.
 
 1 kHz physics, PX4 personality, 250 Hz telemetry (ATTITUDE and LOCAL_POSITION_NED raised to 250 Hz
-on top of PX4's onboard defaults, as an offboard controller would), lockstep frames of 4 ms. Three
-figures, simulated seconds per wall second:
+on top of PX4's onboard defaults, as an offboard controller would), lockstep frames of 4 ms, the
+estimator ideal (telemetry = truth, :func:`sitl_mock.testing.mock_config`'s default, as in the
+protocol tests) unless said otherwise. Figures, simulated seconds per wall second:
 
 (a) **mock alone in lockstep** — the figure the issue's "≥ 50× real time" target is about. The
     grants come from an in-process source on the same event loop and core that does nothing but
@@ -12,10 +13,17 @@ figures, simulated seconds per wall second:
     encoding, its event-loop round trips, and its ``sendto`` calls (the datagrams go to a UDP
     port nobody reads). Only the other side's work — a controller decoding ~4 messages per frame
     and the kernel delivering them — is left out, because that is not the mock's.
+(a') the same with the shipped default estimator (``estimator.model: ekf``, the EKF-like error model
+    of ``config/mock/px4.yaml``, what ``offboard demo`` and the daemon bench fly):
+    ``alone_default_estimator_x_realtime``.
 (b) **closed loop over UDP** with a trivial scripted controller
     (:class:`sitl_mock.testing.LockstepController`) on the same core: what a Python client sees.
     Also printed: the mock's own share of that run (its ``_advance`` and input ``dispatch``).
 (c) **free-running**, nobody granting or listening, at an unlimited speedup.
+(d) the floor of (b)'s hand-shake: one loopback UDP round trip between two endpoints on one event
+    loop that do nothing but answer, with bare asyncio protocols (``handshake_raw_us``) and through
+    two :class:`~offboard.mavlink.connection.MavConnection` readers (``handshake_mavconnection_us``:
+    the bounded queue and the reader task each datagram passes, as every link here does).
 
 ``--profile`` runs (a) under cProfile and prints the top functions.
 """
@@ -32,7 +40,8 @@ import time
 from typing import Any
 
 from offboard.mavlink.codec import MavCodec
-from sitl_mock.testing import GCS_COMPID, GCS_SYSID, Gcs, LockstepController, mock_config
+from offboard.mavlink.connection import MavConnection
+from sitl_mock.testing import GCS_COMPID, GCS_SYSID, Gcs, LockstepController, free_port, mock_config
 from sitl_mock.vehicle import MockVehicle
 
 _STREAMS = ["px4.streams.ATTITUDE=250", "px4.streams.LOCAL_POSITION_NED=250"]
@@ -152,17 +161,78 @@ async def free_run(seconds: float, extra_sets: list[str]) -> float:
         return veh.sim_time_s / (time.perf_counter() - t0)
 
 
+async def _round_trip_raw(n: int) -> float:
+    """(d), bare asyncio: seconds per round trip of a 60-byte datagram."""
+    loop = asyncio.get_running_loop()
+    done: asyncio.Future[None] = loop.create_future()
+    count = [0]
+
+    class Echo(asyncio.DatagramProtocol):
+        def connection_made(self, transport: Any) -> None:
+            self.transport = transport
+
+        def datagram_received(self, data: bytes, addr: Any) -> None:
+            count[0] += 1
+            if count[0] >= n:
+                if not done.done():
+                    done.set_result(None)
+                return
+            self.transport.sendto(data, addr)
+
+    p_a, p_b = free_port(), free_port()
+    ta, _ = await loop.create_datagram_endpoint(Echo, local_addr=("127.0.0.1", p_a))
+    tb, _ = await loop.create_datagram_endpoint(Echo, local_addr=("127.0.0.1", p_b))
+    try:
+        t0 = time.perf_counter()
+        ta.sendto(b"x" * 60, ("127.0.0.1", p_b))
+        await done
+        return (time.perf_counter() - t0) / n
+    finally:
+        ta.close()
+        tb.close()
+
+
+async def _round_trip_mavconnection(n: int) -> float:
+    """(d), through two MavConnection readers: seconds per round trip of one SYSTEM_TIME frame."""
+    p_a, p_b = free_port(), free_port()
+    a = MavConnection(f"udpin:127.0.0.1:{p_a}", 1, 1, remotes=[("127.0.0.1", p_b)])
+    b = MavConnection(f"udpin:127.0.0.1:{p_b}", 2, 2, remotes=[("127.0.0.1", p_a)])
+    done: asyncio.Future[None] = asyncio.get_running_loop().create_future()
+    count = [0]
+    frame = a.codec.encode(a.mav.system_time_encode(0, 1))
+
+    def on_a(chunk: Any) -> None:
+        count[0] += 1
+        if count[0] >= n:
+            if not done.done():
+                done.set_result(None)
+        else:
+            a.transport.send(frame)
+
+    a.rx_interceptor = on_a
+    b.rx_interceptor = lambda chunk: b.transport.send(frame)
+    async with a, b:
+        t0 = time.perf_counter()
+        a.transport.send(frame)
+        await done
+        return (time.perf_counter() - t0) / n
+
+
 def run(seconds: float = 20.0, frame_ms: int = 4, extra_sets: list[str] | None = None) -> dict[str, float]:
     """(a), (b) and (c) above, each for *seconds* simulated: real-time factors and what goes with them."""
     sets = list(extra_sets or [])
     sim_a, wall_a, _ = asyncio.run(mock_alone(seconds, frame_ms, sets))
+    sim_e, wall_e, _ = asyncio.run(mock_alone(seconds, frame_ms, [*sets, "estimator.model=ekf"]))
     sim_b, wall_b, mock_b, received = asyncio.run(closed_loop(seconds, frame_ms, sets))
     return {"frame_ms": float(frame_ms), "sim_s": sim_a,
             "alone_x_realtime": sim_a / wall_a, "alone_us_per_frame": 1e6 * wall_a / (sim_a * 1000 / frame_ms),
+            "alone_default_estimator_x_realtime": sim_e / wall_e,
             "closed_loop_udp_x_realtime": sim_b / wall_b, "closed_loop_mock_own_x_realtime": sim_b / mock_b,
             "closed_loop_mock_share_percent": 100 * mock_b / wall_b,
             "closed_loop_messages_per_sim_s": received / sim_b,
-            "free_run_x_realtime": asyncio.run(free_run(seconds, sets))}
+            "free_run_x_realtime": asyncio.run(free_run(seconds, sets)),
+            "handshake_raw_us": 1e6 * asyncio.run(_round_trip_raw(10_000)),
+            "handshake_mavconnection_us": 1e6 * asyncio.run(_round_trip_mavconnection(5_000))}
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -188,13 +258,16 @@ def main(argv: list[str] | None = None) -> None:
     r = run(args.seconds, args.frame_ms, args.set)
     print(head)
     print(f"  (a) mock alone in lockstep:        {r['alone_x_realtime']:6.1f}x real time ({r['sim_s']:.1f} s, "
-          f"{r['alone_us_per_frame']:.0f} us per frame) <- the issue's >= 50x target")
+          f"{r['alone_us_per_frame']:.0f} us per frame) <- the issue 13 target: >= 100x")
+    print(f"  (a') the same, default estimator:  {r['alone_default_estimator_x_realtime']:6.1f}x real time")
     print(f"  (b) closed loop over UDP:          {r['closed_loop_udp_x_realtime']:6.1f}x real time "
           f"({r['closed_loop_messages_per_sim_s']:.0f} messages per simulated second to a trivial Python controller)")
     print(f"      the mock's own work in (b):    {r['closed_loop_mock_own_x_realtime']:6.1f}x real time "
           f"({r['closed_loop_mock_share_percent']:.0f} % of the wall time; the rest is the controller, the event "
           "loop and the sockets)")
     print(f"  (c) free-running, nobody listening: {r['free_run_x_realtime']:5.1f}x real time")
+    print(f"  (d) one loopback UDP round trip, nothing else: {r['handshake_raw_us']:.1f} us with bare asyncio "
+          f"protocols, {r['handshake_mavconnection_us']:.1f} us through two MavConnection readers")
 
 
 if __name__ == "__main__":

@@ -36,7 +36,9 @@ def rate_setpoint(out: ControlOutput, max_rates_rad_s: Vec3, thrust_scale: float
     rates = frames.flu_to_frd(out.body_rates_flu_rad_s)
     thrust = out.thrust_norm if thrust_scale == 1.0 else out.thrust_norm * thrust_scale
     values = (thrust, *rates)
-    if not all(math.isfinite(v) for v in values):
+    # One isfinite on the sum first (NaN or ±inf anywhere makes it non-finite), then each value.
+    if not math.isfinite(values[0] + values[1] + values[2] + values[3]) \
+            and not all(math.isfinite(v) for v in values):
         raise UnsafeSetpoint(f"non-finite setpoint {values!r}")
     if not 0.0 <= thrust <= 1.0:
         raise UnsafeSetpoint(f"thrust {thrust} outside [0, 1]")

@@ -113,7 +113,9 @@ class TimeBase:
 
 
 def _finite(*values: float) -> bool:
-    return all(math.isfinite(v) for v in values)
+    # One isfinite on the sum decides nearly always (NaN or ±inf anywhere makes it non-finite); a
+    # sum that overflowed is checked value by value.
+    return math.isfinite(sum(values)) or all(math.isfinite(v) for v in values)
 
 
 class StateAssembler:
@@ -391,5 +393,4 @@ class StateAssembler:
             return None
         roll, pitch, _ = self._euler
         rates = frames.body_rates_to_euler_rates(roll, pitch, *self._rates_flu)
-        return VehicleState(pos_enu_m=self._pos, vel_enu_m_s=self._vel, euler_rad=self._euler,
-                            euler_rate_rad_s=rates)
+        return VehicleState(self._pos, self._vel, self._euler, rates)  # position, velocity, Euler angles, rates
