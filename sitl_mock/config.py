@@ -5,6 +5,9 @@ Every value lives in ``config/mock/*.yaml``, none in code. Resolution order (lat
 1. the vehicle file under ``plant`` (what is simulated);
 2. ``config/mock/defaults.yaml``;
 3. ``config/mock/<personality>.yaml`` (``px4.yaml`` or ``ardupilot.yaml``);
+3b. ``config/mock/tunes/<personality>-<vehicle>.yaml`` when it exists: the autopilot's tune of that
+   airframe (parameters a user of that autopilot sets per frame, as AUTOTUNE does), e.g. ArduCopter's
+   rate-target acceleration limits for the paper's quadrotor;
 4. a mock scenario file (``--scenario``), then ``--set KEY=VALUE`` overrides, then the CLI's own
    flags (``--udp-listen`` …).
 
@@ -384,10 +387,12 @@ def load_mock_config(personality: str | None = None, vehicle: str | None = None,
     """
     defaults = MOCK_CONFIG_DIR / "defaults.yaml"
 
-    def stack(personality_file: Path | None, under: Layers | None = None) -> Layers:
+    def stack(personality_file: Path | None, under: Layers | None = None, tune_file: Path | None = None) -> Layers:
         layers = (under or Layers()).add_file(defaults)
         if personality_file is not None:  # under the scenario and --set, so a scenario may override it
             layers.add_file(personality_file)
+        if tune_file is not None:
+            layers.add_file(tune_file)
         if scenario is not None:
             layers.add_file(scenario)
         layers.add_sets(list(sets))
@@ -409,7 +414,9 @@ def load_mock_config(personality: str | None = None, vehicle: str | None = None,
     if not isinstance(veh, str):
         raise ConfigError(f"{layers.source_of('vehicle')}: vehicle: expected a vehicle name or file, got {veh!r}")
     vfile = vehicle_file(veh)
-    full = stack(MOCK_CONFIG_DIR / f"{pers}.yaml", Layers().add(read_yaml(vfile), str(vfile), ("plant",)))
+    tune = MOCK_CONFIG_DIR / "tunes" / f"{pers}-{Path(vfile).stem}.yaml"
+    full = stack(MOCK_CONFIG_DIR / f"{pers}.yaml", Layers().add(read_yaml(vfile), str(vfile), ("plant",)),
+                 tune if tune.is_file() else None)
     cfg = build(MockConfig, full.data, full)
     try:
         cfg.payload_schedule()

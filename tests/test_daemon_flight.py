@@ -47,6 +47,19 @@ async def test_ardupilot_full_flight() -> None:
     _assert_good_flight(m)
     assert m["mode_changes"][-2:] == ["GUIDED", "LAND"]
     assert any("GUID_OPTIONS = 8" in e for e in m["events"])
+    # quad-x's ArduCopter tune (no rate-target acceleration limit): the 30° command is overshot by
+    # little, as on PX4.
+    assert m["max_tilt_rad"] <= TILT_LIMIT + math.radians(3)
+
+
+async def test_ardupilot_default_rate_acceleration_limit_lags_the_law_on_the_paper_quad() -> None:
+    # Why quad-x has its own ArduCopter tune: with the SITL quad's 110 000 cdeg/s² the target rate
+    # lags the law's reversals and the airframe overshoots the 30° command by far more than 3°.
+    run = await run_demo("ardupilot", sets=["mock.ardupilot.params.ATC_ACCEL_R_MAX=110000",
+                                            "mock.ardupilot.params.ATC_ACCEL_P_MAX=110000"])
+    m = run.metrics
+    assert m["max_commanded_tilt_rad"] <= TILT_LIMIT + 1e-9
+    assert m["max_tilt_rad"] > TILT_LIMIT + math.radians(5)
 
 
 async def test_hover_converges_with_20_percent_loss_both_ways() -> None:

@@ -35,6 +35,16 @@ def test_each_personality_flies_its_sitl_airframe_by_default_and_the_scenarios_k
         assert load_mock_config("px4", overrides=[(sc.mock, sc.path)]).plant.name == "quad-x", name
 
 
+def test_the_ardupilot_tune_of_quad_x_is_layered_over_the_personality_and_under_the_user() -> None:
+    # config/mock/tunes/ardupilot-quad-x.yaml: no rate-target acceleration limit on the paper's quad.
+    tuned = load_mock_config("ardupilot", vehicle="quad-x").ardupilot.params
+    assert (tuned.ATC_ACCEL_R_MAX, tuned.ATC_ACCEL_P_MAX, tuned.ATC_ACCEL_Y_MAX) == (0.0, 0.0, 27000.0)
+    # ArduCopter's own airframe keeps the logged defaults; --set still wins over the tune.
+    assert load_mock_config("ardupilot").ardupilot.params.ATC_ACCEL_R_MAX == 110000.0
+    assert load_mock_config("ardupilot", vehicle="quad-x",
+                            sets=["ardupilot.params.ATC_ACCEL_R_MAX=50000"]).ardupilot.params.ATC_ACCEL_R_MAX == 50000.0
+
+
 def test_sih_hovers_at_m_g_over_four_t_max_as_sih_does() -> None:
     # SIH: T = SIH_T_MAX u per motor (linear), so hover is m g / (4 T_max) = 9.8084 / 20.
     assert SIH.hover_throttle == pytest.approx(SIH.mass_kg * SIH.gravity_m_s2 / 20.0, abs=1e-9)
