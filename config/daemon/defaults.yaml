@@ -66,3 +66,7 @@ controller:
   # motor lag (quad-x airframe.motor_time_constant_s), not the one just sent.
   thrust_model: curve
   thrust_lag_s: 0.03
+  # Never command less than 0.2 m g in flight: at zero thrust the airframe has no roll / pitch
+  # authority (PX4: MPC_THR_MIN; ArduCopter: MOT_SPIN_MIN). Without it, the climb-out after
+  # ArduCopter's 1.6 s spool under 30 ms latency cut the thrust to 0 and the mock rolled through 175 deg.
+  limits: {min_thrust_of_weight: 0.2}

@@ -129,6 +129,16 @@ class LimitsConfig:
     max_yaw_rate_rad_s: float = field(metadata=bounds(gt=0))
     max_u_roll_pitch_n: float | None = field(metadata=bounds(gt=0))
     max_u_yaw_n_m: float | None = field(metadata=bounds(gt=0))
+    #: Floor of the collective thrust while the law flies, as a fraction of the model's weight m·g
+    #: (the floor used is the larger of this and ``min_thrust_n``). At zero thrust a quadrotor has no
+    #: roll / pitch authority (its mixer can only cut motors); PX4 keeps MPC_THR_MIN (0.12 of full
+    #: throttle, 0.24 of the weight at hover 0.5), ArduCopter MOT_SPIN_MIN. 0 where a configuration
+    #: does not name it (recordings of before replay as flown).
+    min_thrust_of_weight: float = field(default=0.0, metadata=bounds(ge=0, lt=1))
+
+    def thrust_floor_n(self, weight_n: float) -> float:
+        """The collective-thrust floor in N for a vehicle of *weight_n* (N)."""
+        return max(self.min_thrust_n, self.min_thrust_of_weight * weight_n)
 
 
 @dataclass(frozen=True, slots=True)

@@ -73,7 +73,7 @@ class NdoSbcController:
         self.thrust_model = ThrustModel.from_vehicle(cfg.thrust_model, model)
         lim = cfg.limits
         self._limits = lim.enabled
-        self._thrust_lo = lim.min_thrust_n
+        self._thrust_lo = lim.thrust_floor_n(model.weight_n)
         self._thrust_hi = lim.max_thrust_n if lim.max_thrust_n is not None else model.max_thrust_n
         self._u_rp_max = lim.max_u_roll_pitch_n if lim.max_u_roll_pitch_n is not None else model.max_thrust_n / 4
         self._u_yaw_max = (lim.max_u_yaw_n_m if lim.max_u_yaw_n_m is not None else

@@ -41,6 +41,7 @@ class CascadedPid:
         self.thrust_model = ThrustModel.from_vehicle(cfg.thrust_model, cfg.model)
         lim, model = cfg.limits, cfg.model
         self._thrust_hi = lim.max_thrust_n if lim.max_thrust_n is not None else model.max_thrust_n
+        self._thrust_lo = lim.thrust_floor_n(model.weight_n)
         self.reset()
 
     def reset(self) -> None:
@@ -99,7 +100,7 @@ class CascadedPid:
             fx, fy = fx * max_horiz / horiz, fy * max_horiz / horiz
             tilt_sat = True
         u1_dem = math.sqrt(fx * fx + fy * fy + fz * fz)
-        u1, thrust_sat = _clamp(u1_dem, lim.min_thrust_n, self._thrust_hi)
+        u1, thrust_sat = _clamp(u1_dem, self._thrust_lo, self._thrust_hi)
         thrust_norm = self.thrust_model.normalize(u1)
         if self.output == "rates":
             u1 = self.thrust_model.newtons(thrust_norm)
