@@ -39,8 +39,8 @@ class PaperPlant:
             raise ValueError(f"the paper's state has 12 entries, got {len(self.x)}")
         self.t_s = t0_s
         self.omega_rad_s = 0.0
-        self._eq1_of: VehicleParams | None = None  # the params _eq1 was computed from
-        self._eq1 = (0.0,) * 9
+        p = params  # eq. 1's coefficients are properties of the frozen params: read once
+        self._eq1 = (-p.gravity_m_s2, p.a1, p.a2, p.a3, p.a4, p.a5, p.b1, p.b2, p.b3)
 
     @classmethod
     def from_state(cls, params: VehicleParams, state: VehicleState,
@@ -89,9 +89,6 @@ class PaperPlant:
         dist.begin_step()
         t, h = self.t_s, dt_s
         hh = 0.5 * h
-        if self._eq1_of is not p:  # eq. 1's coefficients are properties of the (frozen) params: once
-            self._eq1 = (-p.gravity_m_s2, p.a1, p.a2, p.a3, p.a4, p.a5, p.b1, p.b2, p.b3)
-            self._eq1_of = p
         neg_g, a1, a2, a3, a4, a5, b1, b2, b3 = self._eq1
         # Constant over the step: b·τ (the torque terms of eq. 1).
         bt1, bt2, bt3 = b1 * u[1], b2 * u[2], b3 * u[3]

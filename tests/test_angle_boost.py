@@ -41,7 +41,7 @@ def test_scale_cancels_the_boost_the_mock_applies(euler: tuple[float, float, flo
 def test_setpoint_thrust_is_scaled_and_rates_are_not() -> None:
     out: Any = SimpleNamespace(thrust_norm=0.6, body_rates_flu_rad_s=(0.1, 0.2, -0.3))  # what rate_setpoint reads
     plain = rate_setpoint(out, (3.0, 3.0, 3.0))
-    scaled = rate_setpoint(out, (3.0, 3.0, 3.0), 0.5)
+    scaled = rate_setpoint(out, (3.0, 3.0, 3.0), (math.radians(60), 0.0, 0.3))  # cos 60° = 0.5
     assert scaled.thrust_norm == pytest.approx(0.3)
     assert scaled.body_rates_frd_rad_s == plain.body_rates_frd_rad_s
 

@@ -67,7 +67,7 @@ from offboard.daemon.lawstep import law_inputs
 from offboard.daemon.link import CommandTimeout, VehicleLink
 from offboard.daemon.mission import Mission, MissionRunner
 from offboard.daemon.phase_lock import PhaseLock
-from offboard.daemon.setpoint import IDLE, RateSetpoint, UnsafeSetpoint, angle_boost_scale, encode, rate_setpoint
+from offboard.daemon.setpoint import IDLE, RateSetpoint, UnsafeSetpoint, encode, rate_setpoint
 from offboard.daemon.state import StateAssembler
 from offboard.mavlink.connection import MavConnection
 from offboard.mavlink.signing import apply_signing
@@ -463,7 +463,7 @@ class OffboardDaemon:
         try:
             out = self.controller.step(inputs.t_law_s, st, ref, state_time_s=inputs.state_time_s)
             boost = self.kind == "ardupilot" and self.cfg.ardupilot_angle_boost
-            sp = rate_setpoint(out, self.max_rates, angle_boost_scale(st.euler_rad) if boost else 1.0)
+            sp = rate_setpoint(out, self.max_rates, st.euler_rad if boost else None)
         except (NonFiniteInputError, UnsafeSetpoint, ValueError) as exc:
             self._law_stop = f"controller: {exc}"
             return self._setpoint

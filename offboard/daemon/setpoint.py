@@ -31,10 +31,13 @@ class RateSetpoint:
     body_rates_frd_rad_s: Vec3
 
 
-def rate_setpoint(out: ControlOutput, max_rates_rad_s: Vec3, thrust_scale: float = 1.0) -> RateSetpoint:
-    """The setpoint sent for *out*; its thrust is ``out.thrust_norm × thrust_scale`` (see :func:`angle_boost_scale`)."""
+def rate_setpoint(out: ControlOutput, max_rates_rad_s: Vec3, undo_angle_boost_at: Vec3 | None = None) -> RateSetpoint:
+    """The setpoint sent for *out*. *undo_angle_boost_at*: the attitude (roll, pitch, yaw) rad at which
+    ArduCopter will boost the thrust — sent times :func:`angle_boost_scale` of it; None: as the law gave it."""
     rates = frames.flu_to_frd(out.body_rates_flu_rad_s)
-    thrust = out.thrust_norm if thrust_scale == 1.0 else out.thrust_norm * thrust_scale
+    thrust = out.thrust_norm
+    if undo_angle_boost_at is not None:
+        thrust *= angle_boost_scale(undo_angle_boost_at)
     values = (thrust, *rates)
     # One isfinite on the sum first (NaN or ±inf anywhere makes it non-finite), then each value.
     if not math.isfinite(values[0] + values[1] + values[2] + values[3]) \

@@ -160,10 +160,10 @@ class MavConnection:
         return self.transport.error
 
     def _drain(self) -> None:
-        """The reader: every chunk waiting, in order (called by the transport when a reader task
-        awaiting ``recv()`` would have been woken, and doing what that task did — without a task
-        step and a future per datagram). Once the transport failed or closed and nothing waits,
-        every subscription ends; an exception from a hook ends the reading, as it ended the task."""
+        """The reader: every chunk waiting, in order (the transport calls it on the loop iteration
+        after chunks arrive, once per batch: :meth:`Transport.set_reader`). Once the transport failed
+        or closed and nothing waits, every subscription ends; an exception from a hook ends the
+        reading (kept in :attr:`reader_error`)."""
         if not self._reading:
             return
         transport = self.transport

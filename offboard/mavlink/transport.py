@@ -1,7 +1,8 @@
 """asyncio transports for MAVLink: UDP (in/out, with fixed remotes), TCP (client/server), serial.
 
-Every transport delivers *chunks* — a UDP datagram or a piece of a byte stream — through
-:meth:`Transport.recv` from a bounded queue. A flood never grows memory: when the queue is full the
+Every transport delivers *chunks* — a UDP datagram or a piece of a byte stream — to its reader
+(:meth:`Transport.set_reader`: a callback that drains a bounded queue; :meth:`Transport.recv_nowait`
+takes one). A flood never grows memory: when the queue is full the
 **oldest** chunk is dropped (telemetry: newest wins) and counted in ``stats.dropped_in``.
 :meth:`Transport.send` never blocks; a send that cannot go out (no peer yet, socket error) is
 counted, not raised, so a dead link cannot stall a control loop.
@@ -64,11 +65,8 @@ class Transport:
         self._max = queue_chunks
         #: The receive queue's bound, chunks.
         self.queue_max = queue_chunks
-        #: Futures of the :meth:`recv` calls waiting for a chunk (what an ``asyncio.Event`` would hold,
-        #: without its per-wait bookkeeping: this wakes the reader once per datagram).
-        self._waiters: list[asyncio.Future[None]] = []
-        #: A consumer that drains the queue in a loop callback instead of awaiting :meth:`recv`
-        #: (:meth:`set_reader`), and that callback when it is due.
+        #: The consumer that drains the queue in a loop callback (:meth:`set_reader`), and that
+        #: callback when it is due.
         self._on_ready: Callable[[], None] | None = None
         self._ready_handle: asyncio.Handle | None = None
         self._closed = False
@@ -86,17 +84,13 @@ class Transport:
         q.append(Chunk(data, time.monotonic(), datagram, peer))
         if len(q) > self.stats.queue_peak:
             self.stats.queue_peak = len(q)
-        if self._on_ready is not None:
-            if self._ready_handle is None:
-                self._ready_handle = asyncio.get_running_loop().call_soon(self._run_ready)
-        elif self._waiters:
-            self._wake()
+        if self._on_ready is not None and self._ready_handle is None:
+            self._ready_handle = asyncio.get_running_loop().call_soon(self._run_ready)
 
     def set_reader(self, on_ready: Callable[[], None] | None) -> None:
         """Have *on_ready* called (on the next event-loop iteration, once however many chunks come
-        in meanwhile) whenever chunks wait or the transport failed or closed — the moment a task
-        awaiting :meth:`recv` would be woken, without the task: it drains :attr:`_queue` itself.
-        It is scheduled once at once, as a reader task's first step would be. None: stop."""
+        in meanwhile) whenever chunks wait or the transport failed or closed; it drains
+        :attr:`_queue` itself. It is scheduled once at once (chunks may wait already). None: stop."""
         self._on_ready = on_ready
         if self._ready_handle is not None:
             self._ready_handle.cancel()
@@ -112,28 +106,10 @@ class Transport:
     def _wake(self) -> None:
         if self._on_ready is not None and self._ready_handle is None:
             self._ready_handle = asyncio.get_running_loop().call_soon(self._run_ready)
-        waiters, self._waiters = self._waiters, []
-        for fut in waiters:
-            if not fut.done():
-                fut.set_result(None)
 
     def _fail(self, exc: BaseException) -> None:
         self.error = exc
         self._wake()
-
-    async def recv(self) -> Chunk:
-        """The next chunk; raises ConnectionError once the transport failed or closed."""
-        while not self._queue:
-            if self._closed or self.error is not None:
-                raise ConnectionError(f"{self.endpoint}: {self.error or 'closed'}")
-            fut = asyncio.get_running_loop().create_future()
-            self._waiters.append(fut)
-            try:
-                await fut
-            finally:
-                if fut in self._waiters:
-                    self._waiters.remove(fut)
-        return self._queue.popleft()
 
     @property
     def queued(self) -> int:

@@ -51,7 +51,7 @@ from offboard.control import make_controller, make_velocity_filter
 from offboard.control.types import NonFiniteInputError, VehicleState
 from offboard.daemon.config import DaemonSettings, tuning_profile_file
 from offboard.daemon.lawstep import LawInputs, law_inputs
-from offboard.daemon.setpoint import RateSetpoint, UnsafeSetpoint, angle_boost_scale, rate_setpoint
+from offboard.daemon.setpoint import RateSetpoint, UnsafeSetpoint, rate_setpoint
 from offboard.daemon.state import StateAssembler
 from offboard.mavlink.codec import MavCodec
 from offboard.recording import schemas as S
@@ -179,7 +179,7 @@ def replay_recording(path: str | Path, recorder: Recorder | None = None, *, conf
         stepped += 1
         try:
             out = ctrl.step(t, st, ref, state_time_s=inputs.state_time_s)
-            sp = rate_setpoint(out, max_rates, angle_boost_scale(st.euler_rad) if boost_on() else 1.0)
+            sp = rate_setpoint(out, max_rates, st.euler_rad if boost_on() else None)
         except (NonFiniteInputError, UnsafeSetpoint, ValueError) as exc:
             steps_skipped[f"controller: {type(exc).__name__}"] += 1
             return None
