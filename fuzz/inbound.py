@@ -6,8 +6,8 @@ else it raises (an ``AssertionError`` or an unexpected exception) is a finding:
 
 * :func:`check_codec` — :class:`~offboard.mavlink.codec.MavCodec` (unsigned, and signed with a key)
   decodes any bytes: it returns messages and counts what it drops, never raises;
-* :func:`check_daemon` — the decoded messages go through the daemon's own ``_on_message`` → state
-  assembler → ``_tick`` (law step, last-line ``rate_setpoint``) → ``_send_setpoint``, starting from a
+* :func:`check_daemon` — the decoded messages go through the daemon's own ``on_message`` → state
+  assembler → ``step`` (the supervisor's tick: law step, last-line ``rate_setpoint``; the send), starting from a
   vehicle flying in OFFBOARD: every SET_ATTITUDE_TARGET that would leave is finite and within limits;
 * :func:`check_mock` — raw chunks into a running :class:`~sitl_mock.vehicle.MockVehicle`'s link
   (the reader's own interceptor path): no handler error, no non-finite command reaching the
@@ -180,25 +180,24 @@ def flying_daemon() -> tuple[Any, _Conn]:
     vehicle hovering 2 m up in OFFBOARD at t = 1 s, stepped once (it produced a setpoint)."""
     from offboard.daemon.daemon import OffboardDaemon
     from offboard.daemon.link import VehicleLink
+    from offboard.daemon.outcome import Phase
 
     settings, mission = _daemon_parts()
-    d = OffboardDaemon(settings, mission, "udpin:127.0.0.1:0", lockstep=True)
+    d = OffboardDaemon(settings, mission, "udpin:127.0.0.1:0", lockstep=True, takeoff=False)
     conn = _Conn()
     d.link = VehicleLink(conn, 1)  # type: ignore[arg-type]
-    d.kind = d.assembler.kind = "px4"
+    d.supervisor.connected("px4")
     mav = conn.mav
     offboard_mode = 6 << 16  # PX4 main mode OFFBOARD
     for m in (mav.heartbeat_encode(2, 12, 128 | 1, offboard_mode, 4),
               mav.attitude_encode(1000, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
               mav.local_position_ned_encode(1000, 0.0, 0.0, -2.0, 0.0, 0.0, 0.0)):
         m._header.srcSystem, m._header.srcComponent = 1, 1
-        d._on_message(m, 0.0)
-    d.phase = "flying"
-    d._offboard_t0 = 1.0
-    d._takeoff_done = True
-    d._tick(1.004)
-    d._send_setpoint(1.004)
-    assert conn.sent and d._law_stop is None, d._law_stop
+        d.on_message(m, 0.0)
+    d.supervisor.enter(Phase.ARMING)
+    d.supervisor.start_offboard()
+    d.step(1.004)
+    assert conn.sent and d.supervisor.pending is None, d.supervisor.pending
     return d, conn
 
 
@@ -223,12 +222,11 @@ def check_daemon(msgs: Sequence[Any], daemon: tuple[Any, _Conn] | None = None) -
     d, conn = daemon or flying_daemon()
     t = 1.004
     for m in msgs:
-        d._on_message(m, time.monotonic())
+        d.on_message(m, time.monotonic())
         st = d.assembler.state_time_s
         t = max(t, st if math.isfinite(st) and st < 1e9 else t) + d.period_s
-        d._tick(t)
-        d._send_setpoint(t)
-    assert_setpoints_safe(conn.sent, d.max_rates)
+        d.step(t)
+    assert_setpoints_safe(conn.sent, d.output.max_rates)
     return d, conn
 
 
@@ -262,8 +260,8 @@ class MockHarness:
         for data in chunks:
             rx = link.conn.rx_interceptor or link.conn.dispatch
             rx(Chunk(bytes(data), time.monotonic(), True, ("127.0.0.1", 9)))
-            if veh._advance_now:
-                veh._advance_on_grant(0)
+            if veh.lockstep.frame_due:
+                veh.lockstep.run_due_frame(0)
         for _ in range(3):
             self.loop.run_until_complete(asyncio.sleep(0))
         assert veh.failed is None, f"simulation loop died: {veh.failed!r}"
@@ -378,8 +376,7 @@ def make_recording(path: str | Path, ticks: int = 40, compression: str = "none")
                                                                            0.0, 0.0, -0.01)))
             rec.inbound_frame(t_ms * 1e-3, data, True)
             for m in rx.decode(data, True):
-                d._on_message(m, t_ms * 1e-3)
-            d._tick(t_ms * 1e-3 + 0.004)
-            d._send_setpoint(t_ms * 1e-3 + 0.004)
-    assert_setpoints_safe(conn.sent, d.max_rates)
+                d.on_message(m, t_ms * 1e-3)
+            d.step(t_ms * 1e-3 + 0.004)
+    assert_setpoints_safe(conn.sent, d.output.max_rates)
     return Path(path)

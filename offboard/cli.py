@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 from pathlib import Path
@@ -35,7 +36,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     import asyncio
 
     from offboard.daemon.config import load_daemon_settings
-    from offboard.daemon.mission import load_mission
+    from offboard.daemon.mission import check_mission, load_mission, mission_file
     from offboard.daemon.runner import run_daemon
     from offboard.mavlink.signing import load_key, signing_overrides
     from offboard.mavlink.url import parse_url
@@ -51,10 +52,19 @@ def _cmd_run(args: argparse.Namespace) -> int:
     settings = load_daemon_settings(args.config, sets, overrides)
     if settings.daemon.signing.enabled:
         load_key(settings.daemon.signing)  # a bad key is a clear error (exit 2) before anything starts
-    mission = load_mission(args.mission)
+    mission = None
+    if args.reference is not None:
+        if args.mission is not None:
+            print("offboard run: give --mission or --reference, not both", file=sys.stderr)
+            return 2
+        parse_url(args.reference)
+    else:
+        name = args.mission or "paper-hover"
+        mission = load_mission(name)
+        check_mission(mission, settings, str(mission_file(name)))  # nothing flies on a bad path
     default_record = Path("runs") / f"flight-{time.strftime('%Y%m%d-%H%M%S')}.mcap"
     record = None if args.no_record else Path(args.record or default_record)
-    return asyncio.run(run_daemon(settings, mission, args.connect, record=record))
+    return asyncio.run(run_daemon(settings, mission, args.connect, record=record, reference=args.reference))
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
@@ -86,6 +96,15 @@ def _cmd_fidelity(args: argparse.Namespace) -> int:
 def _cmd_bench(args: argparse.Namespace) -> int:
     from offboard.bench.cli import DEFAULT_OUT, run_bench
 
+    if args.baseline:
+        from offboard.bench.compare import compare, format_rows
+
+        doc = compare(Path(__file__).resolve().parents[1], Path(args.baseline), rounds=args.rounds, quick=args.quick)
+        print(format_rows(doc))
+        if args.out:
+            Path(args.out).mkdir(parents=True, exist_ok=True)
+            (Path(args.out) / "compare.json").write_text(json.dumps(doc, indent=2) + "\n")
+        return 0
     run_bench(Path(args.out) if args.out else DEFAULT_OUT, quick=args.quick, realtime=not args.no_realtime,
               rate_hz=args.rate_hz, flood_fps=args.flood_fps)
     return 0
@@ -197,7 +216,10 @@ def build_parser() -> argparse.ArgumentParser:
                         "(default udpin:0.0.0.0:14540, where PX4 SITL sends)")
     p.add_argument("--autopilot", choices=["auto", "px4", "ardupilot"], help="default: from the HEARTBEAT")
     p.add_argument("--sysid", type=int, help="target system id (default: the first autopilot heard)")
-    p.add_argument("--mission", metavar="FILE", default="paper-hover", help="config/missions name or file")
+    p.add_argument("--mission", metavar="FILE", help="config/missions name or file (default: paper-hover)")
+    p.add_argument("--reference", metavar="URL",
+                   help="fly a live reference stream instead of a mission: SET_POSITION_TARGET_LOCAL_NED from "
+                        "another program on this link, e.g. udpin:0.0.0.0:14600 (docs/reference-stream.md)")
     p.add_argument("--config", metavar="FILE", help="daemon config file on top of config/daemon/defaults.yaml")
     p.add_argument("--set", dest="sets", metavar="K=V", action="append", default=[],
                    help="override a dotted key, e.g. --set daemon.rate_hz=250")
@@ -233,6 +255,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rate-hz", type=float, default=250.0, help="daemon loop rate (default 250)")
     p.add_argument("--flood-fps", type=float, default=10_000.0,
                    help="junk datagrams per second in the flood run (default 10000)")
+    p.add_argument("--baseline", metavar="TREE",
+                   help="instead: the lockstep paths side by side with another checkout (its .venv), interleaved "
+                        "rounds, medians, ratios (offboard/bench/compare.py; DIR/compare.json with --out)")
+    p.add_argument("--rounds", type=int, default=3, help="with --baseline: interleaved rounds (default 3)")
     p.set_defaults(func=_cmd_bench)
 
     p = sub.add_parser("info", help="channels, counts, duration, configuration, events of a .mcap/.tlog/.ulg/.bin/.log")

@@ -12,8 +12,10 @@ source set it. Range checks are declared on fields with ``field(metadata=bounds(
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import difflib
+import importlib.resources
 import math
 import re
 import types
@@ -27,8 +29,29 @@ import yaml
 
 T = TypeVar("T")
 
-#: Root of the project's YAML defaults (``config/`` beside the packages).
-CONFIG_DIR = Path(__file__).resolve().parent.parent / "config"
+
+def _config_dir() -> Path:
+    """The folder of the YAML defaults: the package ``offboard._config``, which is ``config/`` at the
+    repository root mapped into the installed package (pyproject.toml, setup.py), found through the
+    import system, so an editable install and a wheel both find it."""
+    try:
+        root = importlib.resources.files("offboard._config")
+    except ModuleNotFoundError:
+        # An editable install made before config/ was mapped, or a checkout put on sys.path by hand:
+        # the checkout's own folder (a wheel always has the package). tests/test_wheel.py checks the
+        # package is what an install finds.
+        checkout = Path(__file__).resolve().parent.parent / "config"
+        if (checkout / "__init__.py").is_file():
+            return checkout
+        raise ImportError("offboard's YAML defaults (the package offboard._config) are missing: reinstall "
+                          "offboard (pip install . or pip install -e .)") from None
+    if not isinstance(root, Path):  # e.g. imported from a zip: the loaders read files
+        raise ImportError(f"offboard._config is not a folder on disk ({root!r}): install offboard unpacked")
+    return root
+
+
+#: Root of the project's YAML defaults (``config/`` in the repository, ``offboard/_config/`` installed).
+CONFIG_DIR = _config_dir()
 
 
 class ConfigError(ValueError):
@@ -52,23 +75,42 @@ def config_file(folder: str, name_or_path: str, what: str) -> Path:
     return path
 
 
+def read_text(path: str | Path, error: type[ValueError] = ConfigError, what: str = "file") -> str:
+    """The UTF-8 text of *path*; a missing or unreadable file or one that is not UTF-8 is an *error* naming it."""
+    p = Path(path)
+    try:
+        return p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise error(f"{p}: {what} not found") from None
+    except OSError as exc:
+        raise error(f"{p}: cannot read: {exc.strerror or exc}") from None
+    except UnicodeDecodeError as exc:
+        raise error(f"{p}: not UTF-8 text: {exc.reason} at byte {exc.start}") from None
+
+
 def read_yaml(path: str | Path) -> dict[str, Any]:
     """Read a YAML mapping from *path*; a missing file, bad syntax or a non-mapping is a ConfigError."""
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ConfigError(f"{p}: file not found") from None
-    except OSError as exc:
-        raise ConfigError(f"{p}: cannot read: {exc.strerror or exc}") from None
-    except UnicodeDecodeError as exc:
-        raise ConfigError(f"{p}: not UTF-8 text: {exc.reason} at byte {exc.start}") from None
-    data = _safe_load(text, str(p))
+    text = read_text(p)
+    key = (str(p), text)
+    data = _PARSED.get(key, _MISSING)
+    if data is _MISSING:
+        data = _safe_load(text, str(p))
+        if len(_PARSED) >= _PARSED_MAX:
+            _PARSED.clear()
+        _PARSED[key] = data
     if data is None:
         return {}
     if not isinstance(data, dict):
         raise ConfigError(f"{p}: expected a mapping at the top level, got {type(data).__name__}")
-    return data
+    return copy.deepcopy(data)  # the caller's own tree: layers merge into what they read
+
+
+#: Parsed YAML by (path, text): a process that loads the same files for every flight (a HIL run, a
+#: campaign) parses each once; the text is the key, so an edited file is parsed again.
+_PARSED: dict[tuple[str, str], Any] = {}
+_PARSED_MAX = 256
+_MISSING = object()
 
 
 def parse_set(expr: str) -> tuple[list[str], Any]:

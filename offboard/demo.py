@@ -1,9 +1,11 @@
 """``offboard demo``: the daemon flies the paper's hover scenario against the embedded mock vehicle.
 
-The mock (``sitl_mock``) runs in-process in lockstep; the daemon talks to it over real loopback UDP
-on free ports, exactly as it would to PX4 SITL (14580/14540) — the same code path as ``offboard
-run``. Simulated time advances only as fast as the daemon grants it, so the flight is
-deterministic and runs many times faster than real time.
+The mock (``sitl_mock``) runs in-process in lockstep; the daemon talks to it through its usual
+:class:`~offboard.mavlink.connection.MavConnection` over an in-process link (``mem:NAME``, the
+same MAVLink bytes and codec as over UDP, without the sockets) — or, with ``link="udp"``, over real
+loopback UDP on free ports, exactly as it would to PX4 SITL (14580/14540). Both are the code path
+of ``offboard run`` and give the same flight frame for frame. Simulated time advances only as fast
+as the daemon grants it, so the flight is deterministic and runs many times faster than real time.
 """
 
 from __future__ import annotations
@@ -15,14 +17,16 @@ import time
 from collections.abc import Awaitable, Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
 from offboard.conf import ConfigError, Layers, read_yaml, to_plain
 from offboard.daemon.config import DaemonSettings, load_daemon_settings
-from offboard.daemon.daemon import DaemonResult, OffboardDaemon
+from offboard.daemon.daemon import OffboardDaemon
 from offboard.daemon.mission import Hover, Mission, load_mission, mission_to_json
+from offboard.daemon.outcome import DaemonResult
+from offboard.mavlink.memory import fresh_name
 from offboard.metrics import flight_metrics
 from offboard.plots import plots_available, write_figures
 from offboard.recording.writer import Recorder
@@ -33,6 +37,8 @@ from sitl_mock.testing import free_port
 from sitl_mock.vehicle import MockVehicle
 
 DEFAULT_DEMO = CONFIG_DIR / "scenarios" / "demo.yaml"
+#: How the daemon and the in-process mock are linked (:func:`fly_mock`).
+LinkKind = Literal["memory", "udp"]
 
 
 @dataclass
@@ -61,14 +67,16 @@ def _sections(scenario: str | Path | None, sets: list[str]) -> tuple[Layers, str
 
 async def run_demo(personality: str = "px4", scenario: str | Path | None = None, sets: list[str] | None = None,
                    lockstep: bool = True,
-                   during: Callable[[OffboardDaemon, MockVehicle, int], Awaitable[None]] | None = None,
-                   record: Path | None = None) -> DemoRun:
-    """Fly the demo. *during* (tests) runs beside the flight with the daemon, the mock and its UDP port."""
+                   during: Callable[[OffboardDaemon, MockVehicle, int | None], Awaitable[None]] | None = None,
+                   record: Path | None = None, link: LinkKind | None = None) -> DemoRun:
+    """Fly the demo. *during* (tests) runs beside the flight with the daemon, the mock and its UDP port
+    (None on an in-memory link); *link* as in :func:`fly_mock`."""
     layers, source = _sections(scenario, list(sets or []))
     mission = load_mission(str(layers.get("mission", "paper-hover")))
     return await fly_mock(personality, mission, mock_overrides=[(layers.get("mock", {}) or {}, source)],
                           offboard_overrides=[(layers.get("offboard", {}) or {}, source)],
-                          name=str(layers.get("name", "demo")), lockstep=lockstep, during=during, record=record)
+                          name=str(layers.get("name", "demo")), lockstep=lockstep, during=during, record=record,
+                          link=link)
 
 
 #: The tuning profile for a mock that reports its exact truth (config/controllers/tuning/).
@@ -88,16 +96,33 @@ async def fly_mock(personality: str, mission: Mission,
                    mock_overrides: Sequence[tuple[Mapping[str, Any], str]] = (),
                    offboard_overrides: Sequence[tuple[Mapping[str, Any], str]] = (),
                    name: str = "demo", lockstep: bool = True,
-                   during: Callable[[OffboardDaemon, MockVehicle, int], Awaitable[None]] | None = None,
-                   record: Path | None = None, command: str = "offboard demo") -> DemoRun:
-    """The daemon flies *mission* against the in-process mock on free loopback UDP ports (the one code
-    path of ``offboard demo`` and ``offboard hil run``). *mock_overrides* / *offboard_overrides* are
-    (mapping, source) layers on the mock's configuration and the daemon's settings."""
-    p_vehicle, p_client = free_port(), free_port()
-    link = {"udp_listen": f"127.0.0.1:{p_vehicle}", "udp_send": f"127.0.0.1:{p_client}", "tcp": None}
+                   during: Callable[[OffboardDaemon, MockVehicle, int | None], Awaitable[None]] | None = None,
+                   record: Path | None = None, command: str = "offboard demo",
+                   link: LinkKind | None = None,
+                   after: Callable[[OffboardDaemon, MockVehicle, int | None], Awaitable[None]] | None = None,
+                   ) -> DemoRun:
+    """The daemon flies *mission* against the in-process mock (the one code path of ``offboard demo``
+    and ``offboard hil run``). *mock_overrides* / *offboard_overrides* are (mapping, source) layers on
+    the mock's configuration and the daemon's settings. *link*: ``memory`` (the default in lockstep:
+    an in-process ``mem:`` link, :mod:`offboard.mavlink.memory`) or ``udp`` (free loopback UDP ports,
+    as to PX4 SITL; the default on the wall clock, and for tests that speak to either side by UDP):
+    the same bytes through the same codec, the same flight frame for frame. *during* runs beside the
+    flight (cancelled when it ends); *after* once it ended, however it ended, while the mock still runs
+    (both get the mock's UDP port, None on a memory link)."""
+    kind = link or ("memory" if lockstep else "udp")
+    if kind == "memory":
+        link_name = fresh_name("flight")
+        p_vehicle: int | None = None
+        link_cfg: dict[str, Any] = {"udp_listen": None, "udp_send": None, "tcp": None, "memory": link_name}
+        url, remotes = f"mem:{link_name}", ()
+    else:
+        p_vehicle, p_client = free_port(), free_port()
+        link_cfg = {"udp_listen": f"127.0.0.1:{p_vehicle}", "udp_send": f"127.0.0.1:{p_client}", "tcp": None,
+                    "memory": None}
+        url, remotes = f"udpin:127.0.0.1:{p_client}", (("127.0.0.1", p_vehicle),)
     time_cfg = {"lockstep": lockstep, "hold_until_first_grant": lockstep, "speedup": 1e9 if lockstep else 1.0}
     mock_cfg = load_mock_config(personality, overrides=[*mock_overrides,
-                                                        ({"link": link, "time": time_cfg}, command)])
+                                                        ({"link": link_cfg, "time": time_cfg}, command)])
     settings = load_daemon_settings(overrides=[*exact_telemetry_tuning(mock_cfg), *offboard_overrides])
     wall0 = time.monotonic()
     with contextlib.ExitStack() as stack:
@@ -108,8 +133,7 @@ async def fly_mock(personality: str, mission: Mission,
                 "command": command, "personality": personality, "mission": mission.name,
                 "mission_json": mission_to_json(mission),
                 "mock_config": json.dumps(to_plain(mock_cfg), default=str)}))
-        daemon = OffboardDaemon(settings, mission, f"udpin:127.0.0.1:{p_client}", lockstep=lockstep,
-                                remotes=(("127.0.0.1", p_vehicle),), recorder=recorder)
+        daemon = OffboardDaemon(settings, mission, url, lockstep=lockstep, remotes=remotes, recorder=recorder)
         task = asyncio.get_running_loop().create_task(daemon.run(), name="daemon")
         await daemon.link_open.wait()  # the vehicle's first frames must find our socket open
         # The daemon is the mock's only controller: while its task runs, a missed lockstep timeout
@@ -123,6 +147,12 @@ async def fly_mock(personality: str, mission: Mission,
                     side.cancel()
                     with contextlib.suppress(asyncio.CancelledError):
                         await side
+                if after is not None:
+                    if not task.done():  # interrupted: the daemon's socket closes before anything else talks
+                        task.cancel()
+                        with contextlib.suppress(asyncio.CancelledError, Exception):
+                            await task
+                    await after(daemon, mock, p_vehicle)
     wall = time.monotonic() - wall0
     series = {k: np.asarray(v, dtype=float) for k, v in result.record.rows.items()}
     metrics: dict[str, Any] = {"scenario": name, "personality": personality,
@@ -134,9 +164,9 @@ async def fly_mock(personality: str, mission: Mission,
         metrics.update(first_hover_metrics(series, mission, result.offboard_start_s, settings, d_true=d_true))
     metrics.update({
         "ok": result.ok, "reason": result.reason,
-        "loop_rate_hz": (result.loop.get("ticks") or 0) / max(mock.sim_time_s, 1e-9),
-        "loop_rate_wall_hz": result.loop.get("loop_rate_hz"),
-        "latency_p50_ms": result.loop.get("latency_p50_ms"), "latency_p99_ms": result.loop.get("latency_p99_ms"),
+        "loop_rate_hz": result.loop.ticks / max(mock.sim_time_s, 1e-9),
+        "loop_rate_wall_hz": result.loop.loop_rate_hz,
+        "latency_p50_ms": result.loop.latency_p50_ms, "latency_p99_ms": result.loop.latency_p99_ms,
         "mode_changes": result.modes, "landed": bool(mock.truth.landed if hasattr(mock.truth, "landed") else
                                                      result.landed),
         "disarmed": not mock.armed, "sim_time_s": mock.sim_time_s, "wall_time_s": wall,

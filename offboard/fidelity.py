@@ -27,6 +27,16 @@ sides measured by the harness's own metrics (:func:`offboard.hil.runner.hil_metr
 
 The mock's value is the mean over the seeds; the row passes when the real value lies within the
 observable's tolerance of it (:data:`TOLERANCES`, why each: docs/mock-fidelity.md, "Closed loop").
+
+**Disturbed the same way.** A recording of a flight disturbed through the simulator's own parameters
+(``offboard hil run`` of a ``config/scenarios/disturbances`` scenario against a SITL: its ``inject`` events)
+is flown on the mock with the same parameter sets, at the same moment of the mission, through the same
+code path (PARAM_SET over MAVLink, :func:`offboard.hil.runner.fly_mock_scenario` with ``replay``), and the
+responses are compared (:func:`offboard.metrics.disturbance_response_metrics`, the settle band of kind
+``sitl``): ``cl_inject_peak_mm`` (the peak deviation), ``cl_inject_recovery_s`` (back into the band),
+``cl_inject_steady_rms_mm`` and ``cl_inject_steady_offset_mm`` (the steady window). Their tolerances
+(:data:`TOLERANCES`) are provisional until the first such real recordings: those of the hover rows, for the
+same reasons (PX4 SIH's wandering estimate, ArduCopter's mm-level one).
 """
 
 from __future__ import annotations
@@ -42,8 +52,11 @@ import numpy as np
 
 from offboard.conf import to_plain
 from offboard.daemon.mission import Figure8, Hover, Mission, load_mission, mission_from_json
+from offboard.hil.inject import InjectRecord, recorded_injection
 from offboard.hil.judge import RecordedFlight, read_flight
-from offboard.hil.runner import _has_observer, _max_rates, hil_metrics
+from offboard.hil.runner import _has_observer, _max_rates, hil_metrics, inject_record_of, inject_response
+from offboard.hil.scenario import HilScenario, target_defaults
+from offboard.metrics import SETTLE_TOL_M
 from sitl_mock.fidelity import Table
 
 #: Estimator seeds of the mock flights (the EKF-like estimate's error realisations).
@@ -93,6 +106,16 @@ TOLERANCES: dict[tuple[str, str], Tolerance] = {
     ("ardupilot", "cl_track_rms_mm"): Tolerance(rel=0.3, abs_=2.0),
     ("ardupilot", "cl_rate_effort_rad_s"): Tolerance(rel=0.4, abs_=0.005),
     ("ardupilot", "cl_rate_limit_pct"): Tolerance(abs_=0.5),
+    # Disturbed the same way (module docstring): provisional, as the hover rows; a recovery may be 0 (never
+    # left the band), so it is compared by difference.
+    ("px4", "cl_inject_peak_mm"): Tolerance(ratio=2.0),
+    ("px4", "cl_inject_recovery_s"): Tolerance(rel=0.5, abs_=1.0),
+    ("px4", "cl_inject_steady_rms_mm"): Tolerance(ratio=2.0),
+    ("px4", "cl_inject_steady_offset_mm"): Tolerance(ratio=2.0),
+    ("ardupilot", "cl_inject_peak_mm"): Tolerance(rel=0.3, abs_=5.0),
+    ("ardupilot", "cl_inject_recovery_s"): Tolerance(rel=0.5, abs_=0.5),
+    ("ardupilot", "cl_inject_steady_rms_mm"): Tolerance(rel=0.3, abs_=2.0),
+    ("ardupilot", "cl_inject_steady_offset_mm"): Tolerance(rel=0.3, abs_=2.0),
 }
 #: Closed-loop rows outside their tolerance today, and why (docs/mock-fidelity.md, "Closed loop").
 KNOWN_DEVIATIONS: dict[tuple[str, str], str] = {
@@ -109,7 +132,13 @@ KNOWN_DEVIATIONS: dict[tuple[str, str], str] = {
         "tracks to 1.3 mm)",
 }
 UNITS = {"cl_hover_rms_mm": "mm", "cl_hover_offset_mm": "mm", "cl_track_rms_mm": "mm",
-         "cl_rate_effort_rad_s": "rad/s", "cl_rate_limit_pct": "%"}
+         "cl_rate_effort_rad_s": "rad/s", "cl_rate_limit_pct": "%", "cl_inject_peak_mm": "mm",
+         "cl_inject_recovery_s": "s", "cl_inject_steady_rms_mm": "mm", "cl_inject_steady_offset_mm": "mm"}
+#: The disturbance observables: name → (the ``inject_*`` metric, scale).
+INJECT_OBSERVABLES = {"cl_inject_peak_mm": ("inject_peak_error_m", 1e3),
+                      "cl_inject_recovery_s": ("inject_recovery_time_s", 1.0),
+                      "cl_inject_steady_rms_mm": ("inject_steady_rms_m", 1e3),
+                      "cl_inject_steady_offset_mm": ("inject_steady_offset_m", 1e3)}
 
 
 def recorded_mission(flight: RecordedFlight, path: Path) -> Mission:
@@ -122,10 +151,13 @@ def recorded_mission(flight: RecordedFlight, path: Path) -> Mission:
     raise ValueError(f"{path.name}: the recording does not hold its mission and none is known for it")
 
 
-def observables(result: Any, mission: Mission, mission_log: list[tuple[float, str]], settings: Any
-                ) -> dict[str, float]:
-    """The closed-loop observables (module docstring) of one flight, recorded or flown."""
-    m = hil_metrics({}, result, mission, mission_log, _max_rates(settings), _has_observer(settings), [])
+def observables(result: Any, mission: Mission, mission_log: list[tuple[float, str]], settings: Any,
+                disturbed: tuple[HilScenario, InjectRecord | None] | None = None) -> dict[str, float]:
+    """The closed-loop observables (module docstring) of one flight, recorded or flown; with *disturbed*
+    (the scenario of the injection, its record) also those of the disturbance's response."""
+    sc = disturbed[0] if disturbed is not None else None
+    tol = sc.settle_tol_m if sc is not None else SETTLE_TOL_M
+    m = hil_metrics({}, result, mission, mission_log, _max_rates(settings), _has_observer(settings), [], tol)
     out = {"cl_rate_effort_rad_s": m["mission_rate_effort_rms_rad_s"],
            "cl_rate_limit_pct": 100.0 * m["mission_rate_saturation_fraction"]}
     segments = m["segments"]
@@ -136,7 +168,42 @@ def observables(result: Any, mission: Mission, mission_log: list[tuple[float, st
         hover = next(s for s, seg in zip(segments, mission.segments) if isinstance(seg, Hover) and s.get("flown"))
         out["cl_hover_rms_mm"] = 1e3 * hover["rms_position_error_m"]
         out["cl_hover_offset_mm"] = 1e3 * hover["mean_offset_m"]
+    if disturbed is not None:
+        series = {k: np.asarray(v, dtype=float) for k, v in result.record.rows.items()}
+        r = inject_response(m, series, disturbed[0], disturbed[1], _max_rates(settings))
+        for name, (key, scale) in INJECT_OBSERVABLES.items():
+            out[name] = None if r[key] is None else scale * r[key]
     return {k: float(v) if v is not None else math.nan for k, v in out.items()}
+
+
+def disturbed_scenario(flight: RecordedFlight, mission: Mission, path: Path) -> tuple[HilScenario, list] | None:
+    """For a recording of a disturbed flight: the scenario to fly its disturbance with (the recorded moment
+    and windows, the settle band of kind ``sitl``) and its recorded parameter sets; None otherwise."""
+    found = recorded_injection(flight.result.events)
+    if found is None:
+        return None
+    spec, sets = found
+    tol, why = target_defaults()["sitl"][flight.result.autopilot]
+    return HilScenario(name=f"fidelity {path.stem}", path=str(path), mission=mission, mission_ref="recorded",
+                       inject=spec, target_kind="sitl", autopilot=flight.result.autopilot, settle_tol_m=tol,
+                       settle_why=why), sets
+
+
+async def fly_disturbed(flight: RecordedFlight, sc: HilScenario, sets: list, seed: int) -> dict[str, float]:
+    """Fly *flight*'s law, mission and recorded disturbance (*sets*) against the personality's default mock."""
+    import tempfile
+
+    from offboard.hil.runner import Job, fly_mock_scenario
+
+    with tempfile.TemporaryDirectory(prefix="offboard-fidelity-") as tmp:
+        job = Job(sc.path, None, None, tmp, figures=False, target_kind="sitl",
+                  mock_overrides={"estimator": {"seed": seed}, "disturbance": [], "wind_ned_m_s": [0, 0, 0]},
+                  offboard_overrides=to_plain(flight.settings), overrides_source="the recording's configuration")
+        run, injector = await fly_mock_scenario(sc, job, flight.result.autopilot, replay=sets)
+    if not run.result.ok:
+        return dict.fromkeys(UNITS, math.nan)
+    return observables(run.result, sc.mission, run.mission_log, run.settings,
+                       (sc, injector.record if injector is not None else None))
 
 
 async def fly_recorded(flight: RecordedFlight, mission: Mission, seed: int) -> dict[str, float]:
@@ -162,8 +229,17 @@ def closed_loop_rows(recordings: str | Path, table: Table, notes: list[str] | No
             continue
         flight = read_flight(path)
         mission = recorded_mission(flight, path)
-        real = observables(flight.result, mission, flight.mission_log, flight.settings)
-        flown = [asyncio.run(fly_recorded(flight, mission, s)) for s in seeds]
+        disturbed = disturbed_scenario(flight, mission, path)
+        if disturbed is None:
+            real = observables(flight.result, mission, flight.mission_log, flight.settings)
+            flown = [asyncio.run(fly_recorded(flight, mission, s)) for s in seeds]
+        else:
+            sc, sets = disturbed
+            real = observables(flight.result, mission, flight.mission_log, flight.settings,
+                               (sc, inject_record_of(flight.result.events, sc)))
+            flown = [asyncio.run(fly_disturbed(flight, sc, sets, s)) for s in seeds]
+            notes.append(f"{path.stem}: disturbed as recorded ({', '.join(f'{n} {v:g}' for n, v in sets)}), "
+                         "on the mock through the same PARAM_SETs")
         autopilot = flight.result.autopilot
         for key, value in real.items():
             values = np.array([f.get(key, math.nan) for f in flown])

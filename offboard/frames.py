@@ -26,8 +26,14 @@ SI by :func:`unit_scale`; geodetic positions into a local NED offset by :func:`g
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING, TypeVar
+
+if TYPE_CHECKING:
+    import numpy as np
 
 Vec3 = tuple[float, float, float]
+#: A float, or an array of them (numpy's arithmetic is the same).
+_F = TypeVar("_F", float, "np.ndarray")
 Quat = tuple[float, float, float, float]  # (w, x, y, z)
 
 _SQRT_HALF = math.sqrt(0.5)
@@ -45,6 +51,16 @@ def ned_to_enu(v: Vec3) -> Vec3:
 
 def enu_to_ned(v: Vec3) -> Vec3:
     return (v[1], v[0], -v[2])
+
+
+def heading_ned_to_enu(yaw_ned_rad: _F) -> _F:
+    """A heading from north, clockwise (NED yaw, MAVSDK's) → from east, counter-clockwise (ENU yaw), rad:
+    π/2 − ψ_NED, not wrapped, so a continuous (unwrapped) heading stays continuous; works on arrays too.
+    The same map takes ENU back to NED (it is its own inverse)."""
+    return math.pi / 2 - yaw_ned_rad
+
+
+heading_enu_to_ned = heading_ned_to_enu
 
 
 def frd_to_flu(v: Vec3) -> Vec3:

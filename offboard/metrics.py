@@ -13,11 +13,14 @@ All inputs are numpy arrays sampled at the recording times ``t_s``. Definitions:
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from offboard.simulate import CH, SimResult
+from offboard.control.config import CHANNELS as CH
+
+if TYPE_CHECKING:  # the daemon uses these metrics too: it loads no paper simulator
+    from offboard.simulate import SimResult
 
 SETTLE_TOL_M = 0.05
 RMS_WINDOW_S = 10.0
@@ -225,8 +228,7 @@ def hover_segment_metrics(series: dict[str, np.ndarray], target_enu_m: tuple[flo
         last = seg
     tx, ty, tz = target_enu_m
     err = np.sqrt((series["x_m"] - tx) ** 2 + (series["y_m"] - ty) ** 2 + (series["z_m"] - tz) ** 2)
-    e_vec = _pos(series, last) - np.asarray(target_enu_m, dtype=float)
-    mean = np.mean(e_vec, axis=0)
+    hold = offset_metrics(_pos(series, last) - np.asarray(target_enu_m, dtype=float))
     return {
         "kind": "hover", "flown": True, "t_start_s": float(t_start_s), "t_end_s": float(t_end_s),
         "target_enu_m": list(target_enu_m), "step_m": float(math.dist(start, target_enu_m)),
@@ -235,10 +237,17 @@ def hover_segment_metrics(series: dict[str, np.ndarray], target_enu_m: tuple[flo
         "overshoot_m": over_m, "overshoot_pct": over_pct,
         "hold_window_s": [float(w0), float(t_end_s)],
         "rms_position_error_m": rms(err[last]), "max_position_error_last_10s_m": float(np.max(err[last])),
-        "mean_offset_m": float(np.linalg.norm(mean)),
-        "rms_about_mean_m": rms(np.linalg.norm(e_vec - mean, axis=1)),
+        "mean_offset_m": hold["mean_offset_m"], "rms_about_mean_m": hold["rms_about_mean_m"],
         "final_position_error_m": m["final_position_error_m"], "final_yaw_error_rad": m["final_yaw_error_rad"],
     }
+
+
+def offset_metrics(e_vec: np.ndarray) -> dict[str, float]:
+    """Of position errors *e_vec* (N×3, m): ``rms_error_m`` (RMS of the norm), ``mean_offset_m`` (the norm of
+    the mean error vector: a steady offset) and ``rms_about_mean_m`` (the wander about that mean)."""
+    mean = np.mean(e_vec, axis=0)
+    return {"rms_error_m": rms(np.linalg.norm(e_vec, axis=1)), "mean_offset_m": float(np.linalg.norm(mean)),
+            "rms_about_mean_m": rms(np.linalg.norm(e_vec - mean, axis=1))}
 
 
 def tracking_segment_metrics(series: dict[str, np.ndarray], t_start_s: float, t_end_s: float,
@@ -254,12 +263,40 @@ def tracking_segment_metrics(series: dict[str, np.ndarray], t_start_s: float, t_
     err = np.sqrt((series["x_m"] - series["target_x"]) ** 2 + (series["y_m"] - series["target_y"]) ** 2
                   + (series["z_m"] - series["target_z"]) ** 2)
     speed = np.sqrt(series["vx_m_s"] ** 2 + series["vy_m_s"] ** 2 + series["vz_m_s"] ** 2)[seg]
-    return {"kind": "trajectory", "flown": True, "t_start_s": float(t_start_s), "t_end_s": float(t_end_s),
-            "rms_tracking_error_m": rms(err[seg]), "max_tracking_error_m": float(np.max(err[seg])),
-            "steady_after_s": steady_after_s,
-            "rms_tracking_error_steady_m": rms(err[steady]) if steady.any() else None,
-            "max_tracking_error_steady_m": float(np.max(err[steady])) if steady.any() else None,
-            "max_speed_m_s": float(np.max(speed))}
+    out: dict[str, Any] = {
+        "kind": "trajectory", "flown": True, "t_start_s": float(t_start_s), "t_end_s": float(t_end_s),
+        "rms_tracking_error_m": rms(err[seg]), "max_tracking_error_m": float(np.max(err[seg])),
+        "steady_after_s": steady_after_s,
+        "rms_tracking_error_steady_m": rms(err[steady]) if steady.any() else None,
+        "max_tracking_error_steady_m": float(np.max(err[steady])) if steady.any() else None,
+        "max_speed_m_s": float(np.max(speed))}
+    out.update(reference_peaks(series, seg))
+    if "target_yaw" in series:
+        yaw_err = np.remainder(series["yaw_rad"][seg] - series["target_yaw"][seg] + np.pi, 2 * np.pi) - np.pi
+        out["rms_yaw_tracking_error_rad"] = rms(yaw_err)
+    return out
+
+
+def reference_peaks(series: dict[str, np.ndarray], mask: np.ndarray) -> dict[str, Any]:
+    """The peak horizontal and vertical speed and acceleration of the reference position (``target_*``, the
+    mission's r before the prefilter) over the rows in *mask*, by central differences of the recorded values
+    in vehicle time: an estimate independent of the planner's own ṙ, r̈ (within O(dt²) of them on a smooth
+    reference), to judge a flight by the limits its references kept."""
+    keys = ("reference_max_speed_xy_m_s", "reference_max_speed_z_m_s", "reference_max_acc_xy_m_s2",
+            "reference_max_acc_z_m_s2")
+    t = series["t_s"][mask]
+    r = np.column_stack([series[f"target_{c}"][mask] for c in "xyz"])
+    # A real link may log two ticks at one vehicle time: difference only across increasing times.
+    keep = np.concatenate([[True], np.diff(t) > 0.0]) if len(t) else np.zeros(0, dtype=bool)
+    t, r = t[keep], r[keep]
+    if len(t) < 5:
+        return dict.fromkeys(keys)
+    v = np.gradient(r, t, axis=0)
+    # np.gradient is first-order one-sided at the window's ends (and twice so for a): leave the first and
+    # last two rows out of the acceleration.
+    a = np.gradient(v, t, axis=0)[2:-2]
+    return dict(zip(keys, (float(np.max(np.hypot(v[:, 0], v[:, 1]))), float(np.max(np.abs(v[:, 2]))),
+                           float(np.max(np.hypot(a[:, 0], a[:, 1]))), float(np.max(np.abs(a[:, 2]))))))
 
 
 def effort_metrics(series: dict[str, np.ndarray], max_rates_rad_s: tuple[float, float, float],
@@ -341,3 +378,59 @@ def event_response_metrics(series: dict[str, np.ndarray], t_event_s: float, t_en
             "recovery_time_s": settle_time(t[win], err, tol_m, t_from=t_event_s),
             "peak_error_after_event_m": float(err[k]), "peak_error_time_after_event_s": float(t[win][k] - t_event_s),
             "rms_error_after_event_m": rms(err)}
+
+
+#: The keys of :func:`disturbance_response_metrics` (every one None when the window holds no data).
+DISTURBANCE_RESPONSE_KEYS: tuple[str, ...] = (
+    "peak_error_m", "peak_time_s", "recovery_time_s", "recovery_tol_m", "steady_rms_m", "steady_offset_m",
+    "steady_rms_about_mean_m", "rate_effort_rms_rad_s", "rate_saturation_fraction", "rms_before_m",
+    "window_complete")
+
+
+def disturbance_response_metrics(series: dict[str, np.ndarray], t_event_s: float, t_end_s: float, tol_m: float,
+                                 peak_window_s: float, steady_window_s: tuple[float, float],
+                                 max_rates_rad_s: tuple[float, float, float] | None) -> dict[str, Any]:
+    """The response to a disturbance that starts at *t_event_s* during a hold that ends at *t_end_s* (the
+    windows are cut there; ``window_complete`` says whether they were not). Error = ‖p − reference‖ (ENU, m,
+    the ``target_*`` columns), by whatever the series hold (a URL target's estimate).
+
+    * ``peak_error_m``, ``peak_time_s``: the largest error over [t, t + *peak_window_s*] and when, after t;
+    * ``recovery_time_s``: from t, the time after which the error stays within *tol_m* (the target kind's
+      settle band) until t + *steady_window_s*[1] (0: it never left; None: not back by then);
+    * ``steady_rms_m``, ``steady_offset_m``, ``steady_rms_about_mean_m``: :func:`offset_metrics` over
+      [t + *steady_window_s*[0], t + *steady_window_s*[1]];
+    * ``rate_effort_rms_rad_s``, ``rate_saturation_fraction``: :func:`effort_metrics` over [t, t + window end]
+      (None without body-rate commands in the series, or without *max_rates_rad_s*);
+    * ``rms_before_m``: the RMS error over the 10 s before t (what the hold was before the disturbance).
+    """
+    out: dict[str, Any] = dict.fromkeys(DISTURBANCE_RESPONSE_KEYS)
+    out["recovery_tol_m"] = tol_m
+    t = series.get("t_s")
+    if t is None or not len(t):
+        return out
+    s0, s1 = steady_window_s
+    end = min(t_end_s, t_event_s + max(peak_window_s, s1))
+    out["window_complete"] = bool(t_end_s >= t_event_s + max(peak_window_s, s1) - 1e-9)
+    peak = event_response_metrics(series, t_event_s, min(end, t_event_s + peak_window_s), tol_m)
+    out["peak_error_m"] = peak["peak_error_after_event_m"]
+    out["peak_time_s"] = peak["peak_error_time_after_event_s"]
+    out["recovery_time_s"] = event_response_metrics(series, t_event_s, end, tol_m)["recovery_time_s"]
+
+    def errors(t0: float, t1: float) -> np.ndarray:
+        w = (t >= t0 - 1e-9) & (t <= t1 + 1e-9)
+        return np.column_stack([series["x_m"][w] - series["target_x"][w], series["y_m"][w] - series["target_y"][w],
+                                series["z_m"][w] - series["target_z"][w]])
+
+    steady = errors(t_event_s + s0, min(end, t_event_s + s1))
+    if len(steady):
+        o = offset_metrics(steady)
+        out.update(steady_rms_m=o["rms_error_m"], steady_offset_m=o["mean_offset_m"],
+                   steady_rms_about_mean_m=o["rms_about_mean_m"])
+    before = errors(t_event_s - RMS_WINDOW_S, t_event_s)
+    if len(before):
+        out["rms_before_m"] = offset_metrics(before)["rms_error_m"]
+    if max_rates_rad_s is not None and "p_rad_s" in series:
+        e = effort_metrics(series, max_rates_rad_s, (t_event_s, end))
+        out["rate_effort_rms_rad_s"] = e.get("rate_effort_rms_rad_s")
+        out["rate_saturation_fraction"] = e.get("rate_saturation_fraction")
+    return out

@@ -12,12 +12,12 @@ from pathlib import Path
 
 from offboard.conf import CONFIG_DIR, ConfigError, Layers, bounds, build, read_yaml
 from offboard.control.config import ControllerConfig
+from offboard.controller_files import controller_layers
 from offboard.vehicle import VehicleParams, vehicle_file
 from sitl_mock.disturbances import DisturbanceSpec
 
 Vec3 = tuple[float, float, float]
 DEFAULT_SCENARIO = CONFIG_DIR / "scenarios" / "paper.yaml"
-VARIANTS = ("robust", "paper", "sbc", "pid")
 
 
 @dataclass(frozen=True)
@@ -64,16 +64,6 @@ class Scenario:
     disturbance: list[DisturbanceSpec]
     plant: VehicleParams
     controller: ControllerConfig
-
-
-def controller_layers(layers: Layers, variant: str, prefix: tuple[str, ...] = ("controller",)) -> None:
-    """Add ``config/controllers/defaults.yaml`` and the variant's file under *prefix*."""
-    if variant not in VARIANTS:
-        raise ConfigError(f"{layers.source_of('.'.join((*prefix, 'variant')))}: "
-                          f"{'.'.join((*prefix, 'variant'))}: unknown variant {variant!r}; "
-                          f"expected one of {list(VARIANTS)}")
-    layers.add_file(CONFIG_DIR / "controllers" / "defaults.yaml", prefix)
-    layers.add_file(CONFIG_DIR / "controllers" / f"{variant}.yaml", prefix)
 
 
 def load_scenario(path: str | Path | None = None, sets: list[str] | tuple[str, ...] = ()) -> Scenario:

@@ -32,8 +32,7 @@ from __future__ import annotations
 import math
 from typing import ClassVar
 
-from pymavlink.dialects.v20 import ardupilotmega as mavlink
-
+from offboard.mavlink.dialect import mavlink
 from sitl_mock import telemetry as tm
 from sitl_mock.ac_attitude import BodyRateInput
 from sitl_mock.autopilot import (
@@ -50,6 +49,7 @@ from sitl_mock.config import MockConfig
 from sitl_mock.guidance import IDLE, ZERO3, Command, Quat, Vec3, level_quat, yaw_ned_of
 from sitl_mock.personality import LinkPort as Link
 from sitl_mock.personality import VehiclePort, register
+from sitl_mock.sim_params import ArduPilotSimParams
 
 R = mavlink
 
@@ -112,6 +112,11 @@ class ArduPilot(Autopilot):
         for name in acfg.params.__slots__:  # type: ignore[attr-defined]
             self.add_param(name, _PARAM_TYPES.get(name, mavlink.MAV_PARAM_TYPE_REAL32), getattr(acfg.params, name))
         self.params["MOT_THST_HOVER"].on_set = lambda v: self.guidance.set_hover_throttle(float(v))
+        #: ArduPilot SITL's own simulation parameters (SIM_WIND_*, SIM_ENGINE_*, SIM_SHOVE_*).
+        self.sim = ArduPilotSimParams(self.phys, acfg.sitl, veh.dt_us, veh.record,
+                                      lambda name, value: setattr(self.params[name], "value", value))
+        for sp in self.sim.params():
+            self.add_param(sp.name, sp.mav_type, sp.value, sp.on_set)
         self.mode = "STABILIZE"
         self.ekf_ready = False
         #: GUIDED sub-mode: "pos" (hold / position / velocity target), "angle" (attitude target), "takeoff".

@@ -24,12 +24,11 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
-from pymavlink.dialects.v20 import ardupilotmega as mavlink
-
+from offboard.mavlink.dialect import mavlink
 from sitl_mock import telemetry as tm
 from sitl_mock.guidance import IDLE, ZERO3, Command, Guidance, Quat, Vec3, level_quat, yaw_ned_of
 from sitl_mock.personality import LinkPort as Link
-from sitl_mock.personality import VehiclePort
+from sitl_mock.personality import SimulatorParams, VehiclePort
 
 Msg = Any  #: a pymavlink message object
 
@@ -105,6 +104,8 @@ class Autopilot:
     AUTOPILOT: ClassVar[int]
     #: Do bytewise int parameter encoding (PX4) instead of value casts (ArduPilot).
     PARAM_BYTEWISE: ClassVar[bool]
+    #: The simulator's own parameters (:mod:`sitl_mock.sim_params`), set by the personality.
+    sim: SimulatorParams | None = None
 
     def __init__(self, veh: VehiclePort, hover_throttle: float) -> None:
         self.veh = veh

@@ -35,7 +35,8 @@ from offboard.recording.writer import Recorder
 from sitl_mock.config import PERSONALITIES, MockConfig, load_mock_config
 from sitl_mock.vehicle import MockEvent, MockVehicle
 
-PRINTED_KINDS = frozenset({"mode", "arming", "failsafe", "lockstep"})
+#: Mock events printed on stdout ("sim": a simulation parameter set, sitl_mock/sim_params.py).
+PRINTED_KINDS = frozenset({"mode", "arming", "failsafe", "lockstep", "sim"})
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -70,10 +70,13 @@ class LinkConfig:
     #: Pack the frames produced in one batch of physics steps into as few UDP datagrams of at most
     #: 1200 bytes as fit (PX4 also packs its UDP output); false: one datagram per frame.
     coalesce_frames: bool
+    #: An in-process link (``mem:NAME``, :mod:`offboard.mavlink.memory`): a controller in the same
+    #: process opens ``mem:NAME`` too (``offboard demo``, HIL runs, campaigns). Null: none.
+    memory: str | None = None
 
     def __post_init__(self) -> None:
-        if self.udp_listen is None and self.tcp is None:
-            raise ValueError("at least one of udp_listen and tcp must be set")
+        if self.udp_listen is None and self.tcp is None and self.memory is None:
+            raise ValueError("at least one of udp_listen, tcp and memory must be set")
         if self.udp_send is not None and self.udp_listen is None:
             raise ValueError("udp_send needs udp_listen (the socket it sends from)")
         for name in ("udp_listen", "udp_send", "tcp"):
@@ -216,9 +219,19 @@ class Px4Params:
 
 
 @dataclass(frozen=True, slots=True)
+class Px4SihConfig:
+    """PX4 SIH's simulation parameters the mock knows (:mod:`sitl_mock.sim_params`): SIH_MASS, SIH_T_MAX and
+    SIH_KDV always (their values at boot are the flown airframe's); SIH_WIND_N / SIH_WIND_E only with
+    ``wind_params`` (PX4 since PR 26467, February 2026; the recorded real SITL is older)."""
+
+    wind_params: bool
+
+
+@dataclass(frozen=True, slots=True)
 class Px4Config:
     streams: StreamRates
     params: Px4Params
+    sih: Px4SihConfig
     #: Observed: POSCTL entered as a failsafe with no RC connected descends at about this speed, m/s.
     posctl_no_rc_descent_m_s: float = field(metadata=bounds(ge=0))
     #: AUTOPILOT_VERSION.flight_sw_version as (major, minor, patch).
@@ -248,9 +261,60 @@ class ArduPilotParams:
 
 
 @dataclass(frozen=True, slots=True)
+class ArduPilotSitlParams:
+    """ArduPilot SITL's simulation parameters the mock knows, with their names, units, types and defaults
+    (``libraries/SITL/SITL.cpp``; what they do: :mod:`sitl_mock.sim_params`)."""
+
+    SIM_WIND_SPD: float = field(metadata=bounds(ge=0))  #: m/s
+    SIM_WIND_DIR: float  #: deg, where the wind comes from
+    SIM_WIND_TURB: float = field(metadata=bounds(ge=0))  #: m/s
+    SIM_WIND_TC: float  #: s, the wind's filter "time constant" (acts as TC / 2π)
+    SIM_WIND_DIR_Z: float  #: deg, 0 horizontal, 90 an updraft
+    SIM_WIND_T: int = field(metadata=bounds(ge=0, le=2))  #: int8: 0 square-law profile, 1 none, 2 linear
+    SIM_WIND_T_ALT: float  #: m
+    SIM_WIND_T_COEF: float  #: (m/s)/m
+    SIM_ENGINE_MUL: float  #: PWM scale above 1000 of the servos in SIM_ENGINE_FAIL
+    SIM_ENGINE_FAIL: int = field(metadata=bounds(ge=0))  #: int32 bitmask of servo outputs (bit 0: servo 1)
+    SIM_SHOVE_X: float  #: m/s², body frame
+    SIM_SHOVE_Y: float  #: m/s²
+    SIM_SHOVE_Z: float  #: m/s²
+    SIM_SHOVE_TIME: int = field(metadata=bounds(ge=0))  #: int32 ms; the SITL sets it back to 0 at the end
+
+
+@dataclass(frozen=True, slots=True)
+class SitlMotorConfig:
+    """ArduPilot SITL's motor model (``SIM_Frame.h`` FrameModel defaults, ``SIM_Motor::pwm_to_command``)."""
+
+    pwm_min: float = field(metadata=bounds(ge=0))  #: MOT_PWM_MIN
+    pwm_max: float = field(metadata=bounds(gt=0))  #: MOT_PWM_MAX
+    spin_min: float = field(metadata=bounds(ge=0, lt=1))  #: MOT_SPIN_MIN
+    spin_max: float = field(metadata=bounds(gt=0, le=1))  #: MOT_SPIN_MAX
+    expo: float = field(metadata=bounds(ge=0, le=1))  #: propExpo (MOT_THST_EXPO)
+
+    def __post_init__(self) -> None:
+        if not self.pwm_min < self.pwm_max or not self.spin_min < self.spin_max:
+            raise ValueError("needs pwm_min < pwm_max and spin_min < spin_max")
+
+
+@dataclass(frozen=True, slots=True)
+class ArduPilotSitlConfig:
+    """What ArduPilot SITL's own simulation parameters do in the mock (:mod:`sitl_mock.sim_params`)."""
+
+    params: ArduPilotSitlParams
+    #: SIM_RATE_HZ: the SITL's physics rate, whose steps its turbulence filter counts, Hz.
+    rate_hz: float = field(metadata=bounds(gt=0))
+    #: The wind acts only from this long after boot (SITL_State's ``wind_start_delay_micros``), s.
+    wind_start_delay_s: float = field(metadata=bounds(ge=0))
+    #: Seed of the turbulence's random draws (lockstep runs repeat).
+    turbulence_seed: int
+    motor: SitlMotorConfig
+
+
+@dataclass(frozen=True, slots=True)
 class ArduPilotConfig:
     streams: StreamRates
     params: ArduPilotParams
+    sitl: ArduPilotSitlConfig
     #: Simulated seconds after boot until the "EKF" has a position (LOCAL_POSITION_NED, arming).
     ekf_ready_s: float = field(metadata=bounds(ge=0))
     #: Observed: the NAV_TAKEOFF climb starts this long after the ACK (motor spool-up), s.

@@ -35,8 +35,6 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Generic, TypeVar
 
-from pymavlink.dialects.v20 import ardupilotmega as mavlink
-
 from sitl_mock.config import DirectionFaults
 
 P = TypeVar("P")
@@ -204,7 +202,11 @@ class BootClockReset:
     def __init__(self, at_s: float) -> None:
         self.at_us = round(at_s * 1e6)
         self.rewritten = 0
-        self._mav = mavlink.MAVLink(None)
+        # pymavlink's ardupilotmega dialect (loaded only here: the vehicle's own is the project's,
+        # offboard.mavlink.dialect): what it cannot decode passes unchanged.
+        from pymavlink.dialects.v20 import ardupilotmega
+
+        self._mav = ardupilotmega.MAVLink(None)
         self._mav.robust_parsing = True
 
     def install(self, vehicle: object) -> None:

@@ -58,6 +58,15 @@ mass), so after a pick-up the vehicle needs more than ``hover_throttle`` to hove
 channels stay accelerations (force = current m × a); drag is a force, so it decelerates a heavier
 vehicle less.
 
+**Simulator knobs** (what a real SITL's own parameters change, :mod:`sitl_mock.sim_params`; every one
+off by default, so a flight that sets none is float for float what it was): :meth:`set_thrust_scale`
+multiplies each rotor's *thrust* (and so its roll / pitch torque) but not its drag torque — PX4 SIH's
+SIH_T_MAX, whose yaw torque is SIH_Q_MAX·u whatever T_MAX is; :meth:`set_motor_command_map` maps the
+mixer's four commands to what the motors receive — ArduPilot's SIM_ENGINE_MUL / SIM_ENGINE_FAIL, which
+scale a servo's PWM, so thrust and drag torque both follow; :meth:`set_drag` replaces the linear drag
+(SIH_KDV); :meth:`set_body_accel` adds a body-frame acceleration, FRD m/s², to every step until cleared
+(ArduPilot's SIM_SHOVE_*: ``body_accel += shove``). Wind is the caller's per step, as before.
+
 **Rate loop.** Runs every physics step on the true body rates; its D term uses the angular
 acceleration of the previous step (the mock's gyro is noise-free, so PX4's IMU_DGYRO_CUTOFF filter
 is left out).
@@ -73,6 +82,7 @@ ValueError) before anything changes: the state is never corrupted. Thrust outsid
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -157,8 +167,9 @@ class Multirotor:
     clears the rate integrators and the land detector), so a run is exactly repeatable.
     """
 
-    __slots__ = ("_acc", "_alpha", "_dist", "_inertia", "_k", "_land_s", "_landed", "_mass_kg", "_motor_cmd",
-                 "_on_ground", "_rate", "_step", "_t0_s", "_torque_sp", "_touchdown_m_s", "_x", "dt_s", "params")
+    __slots__ = ("_acc", "_alpha", "_body_acc", "_cmd_map", "_dist", "_inertia", "_k", "_land_s", "_landed",
+                 "_mass_kg", "_motor_cmd", "_on_ground", "_rate", "_step", "_t0_s", "_thrust_scale", "_torque_sp",
+                 "_touchdown_m_s", "_x", "dt_s", "params")
 
     def __init__(self, params: VehicleParams, *, dt_s: float = 0.001, initial: MultirotorState | None = None,
                  disturbances: DisturbanceSet | None = None, t0_s: float = 0.0) -> None:
@@ -191,6 +202,11 @@ class Multirotor:
             *af.angular_damping_n_m_per_rad_s,
         )
         self._rate = make_rate_control(af.rate_control)
+        #: Simulator knobs (module docstring), None while off: per-rotor thrust factors, the motor command
+        #: map, a body-frame acceleration FRD m/s².
+        self._thrust_scale: Rotors | None = None
+        self._cmd_map: Callable[[float, float, float, float], Rotors] | None = None
+        self._body_acc: Vec3 | None = None
         self.reset(initial if initial is not None else MultirotorState())
 
     # ----------------------------------------------------------------------------------- state
@@ -270,6 +286,57 @@ class Multirotor:
         self._k = (*k[:2], 1.0 / mass, *k[3:13], ixx, iyy, izz, 1.0 / ixx, 1.0 / iyy, 1.0 / izz, *k[19:])
         self._mass_kg = mass
         self._inertia = inertia
+
+    # ----------------------------------------------------------------------------------- simulator knobs
+    def set_thrust_scale(self, scale: Rotors | None) -> None:
+        """Multiply rotor i's thrust — and with it its share of the roll / pitch torque — by ``scale[i]`` from
+        the next step on, its drag (yaw) torque unchanged; None or all 1: off. PX4 SIH's SIH_T_MAX
+        (T = T_MAX·u per rotor, yaw torque Q_MAX·u)."""
+        if scale is not None:
+            vals = tuple(float(v) for v in scale)
+            if len(vals) != 4 or not all(math.isfinite(v) and v >= 0.0 for v in vals):
+                raise ValueError(f"thrust scale: four finite factors >= 0, got {scale!r}")
+            scale = None if vals == (1.0, 1.0, 1.0, 1.0) else (vals[0], vals[1], vals[2], vals[3])
+        self._thrust_scale = scale
+
+    @property
+    def thrust_scale(self) -> Rotors:
+        """Per-rotor thrust factors (1, 1, 1, 1 when off)."""
+        return self._thrust_scale or (1.0, 1.0, 1.0, 1.0)
+
+    def set_motor_command_map(self, fn: Callable[[float, float, float, float], Rotors] | None) -> None:
+        """From the next step on the motors receive ``fn(u1, u2, u3, u4)`` (each in [0, 1]) instead of the
+        mixer's commands (:attr:`motor_commands` stays the mixer's); None: off. ArduPilot SITL's
+        SIM_ENGINE_MUL on the servos in SIM_ENGINE_FAIL."""
+        self._cmd_map = fn
+
+    def set_drag(self, drag_frd_n_per_m_s: Vec3) -> None:
+        """Linear drag coefficients along body x, y, z, N/(m/s) (equal: isotropic, as PX4 SIH's SIH_KDV)."""
+        cx, cy, cz = (float(v) for v in drag_frd_n_per_m_s)
+        if not all(math.isfinite(v) and v >= 0.0 for v in (cx, cy, cz)):
+            raise ValueError(f"drag coefficients must be finite and >= 0, got {drag_frd_n_per_m_s!r}")
+        k = self._k
+        self._k = (*k[:19], cx, cy, cz, cx == cy == cz, *k[23:])
+
+    @property
+    def drag_frd_n_per_m_s(self) -> Vec3:
+        """Current linear drag coefficients along body x, y, z, N/(m/s)."""
+        return (self._k[19], self._k[20], self._k[21])
+
+    def set_body_accel(self, accel_frd_m_s2: Vec3 | None) -> None:
+        """Add *accel_frd_m_s2* (body FRD, m/s², a force per unit mass) to every step from the next on; None:
+        off. ArduPilot SITL's SIM_SHOVE_X/Y/Z (added to the body acceleration while SIM_SHOVE_TIME runs)."""
+        if accel_frd_m_s2 is not None:
+            ax, ay, az = (float(v) for v in accel_frd_m_s2)
+            if not math.isfinite(ax + ay + az):
+                raise NonFiniteCommandError(f"non-finite body acceleration {accel_frd_m_s2!r}")
+            accel_frd_m_s2 = (ax, ay, az)
+        self._body_acc = accel_frd_m_s2
+
+    @property
+    def body_accel_frd_m_s2(self) -> Vec3:
+        """The body-frame acceleration added this step, FRD m/s² (zeros when off)."""
+        return self._body_acc or ZERO3
 
     @property
     def mass_kg(self) -> float:
@@ -436,7 +503,7 @@ class Multirotor:
         cmd, sat = mix_quad_x(tr, tp, ty, thr)
         rate.set_saturation(sat)
         self._motor_cmd = cmd
-        u1, u2, u3, u4 = cmd
+        u1, u2, u3, u4 = cmd if self._cmd_map is None else self._cmd_map(*cmd)
 
         # --- motors: ω_cmd = ω_max √(f u² + (1 − f) u), exact first-order lag
         c1 = w_max * math.sqrt(u1 * (f * u1 + f1))
@@ -447,7 +514,10 @@ class Multirotor:
         m1, m2, m3, m4 = c1 + e1 * avg, c2 + e2 * avg, c3 + e3 * avg, c4 + e4 * avg  # step averages
         o1, o2, o3, o4 = c1 + e1 * keep, c2 + e2 * keep, c3 + e3 * keep, c4 + e4 * keep
         s1, s2, s3, s4 = m1 * m1, m2 * m2, m3 * m3, m4 * m4
-        thrust = b * (s1 + s2 + s3 + s4)
+        ts = self._thrust_scale
+        # t_i: the thrust-producing squares (SIH_T_MAX scales thrust, not the drag torque d ω²).
+        t1, t2, t3, t4 = (s1, s2, s3, s4) if ts is None else (s1 * ts[0], s2 * ts[1], s3 * ts[2], s4 * ts[3])
+        thrust = b * (t1 + t2 + t3 + t4)
 
         # --- rotation matrix R (FRD → NED) at the step start
         xx, yy, zz = qx * qx, qy * qy, qz * qz
@@ -470,6 +540,11 @@ class Multirotor:
                 ax += r00 * bx + r01 * by + r02 * bz
                 ay += r10 * bx + r11 * by + r12 * bz
                 az += r20 * bx + r21 * by + r22 * bz
+        if self._body_acc is not None:  # a body-frame push (SIM_SHOVE_*), rotated into NED
+            bx, by, bz = self._body_acc
+            ax += r00 * bx + r01 * by + r02 * bz
+            ay += r10 * bx + r11 * by + r12 * bz
+            az += r20 * bx + r21 * by + r22 * bz
         dax = day = daz = 0.0  # disturbance angular acceleration, FRD
         if self._dist is not None:
             dist = self._dist
@@ -493,8 +568,8 @@ class Multirotor:
         # --- rotational dynamics: J ω̇ = τ − K_ω ω − ω × (J ω + h_r) + J α_dist
         hr = -jr * (m1 + m2 - m3 - m4)
         hx, hy, hz = ixx * wx, iyy * wy, izz * wz + hr
-        dwx = (bl * (-s1 + s2 + s3 - s4) - kwx * wx - (wy * hz - wz * hy)) * jx_inv + dax
-        dwy = (bl * (s1 - s2 + s3 - s4) - kwy * wy - (wz * hx - wx * hz)) * jy_inv + day
+        dwx = (bl * (-t1 + t2 + t3 - t4) - kwx * wx - (wy * hz - wz * hy)) * jx_inv + dax
+        dwy = (bl * (t1 - t2 + t3 - t4) - kwy * wy - (wz * hx - wx * hz)) * jy_inv + day
         dwz = (d * (s1 + s2 - s3 - s4) - kwz * wz - (wx * hy - wy * hx)) * jz_inv + daz
         wx, wy, wz = wx + h * dwx, wy + h * dwy, wz + h * dwz
         self._alpha = (dwx, dwy, dwz)

@@ -83,10 +83,22 @@ class VehiclePort(Protocol):
     def record(self, kind: str, detail: str) -> None: ...
 
 
+class SimulatorParams(Protocol):
+    """A personality's simulator parameters (:mod:`sitl_mock.sim_params`), as the vehicle steps them."""
+
+    #: While False the vehicle skips :meth:`step` (nothing the model holds moves the vehicle).
+    active: bool
+
+    def step(self, t_us: int) -> Vec3:
+        """Before the physics step starting at *t_us*: the air velocity it adds, NED m/s."""
+
+
 class Personality(Protocol):
     """What the vehicle calls on its autopilot personality."""
 
     armed: bool
+    #: The simulator's own parameters (SIH_*, SIM_*), or None.
+    sim: SimulatorParams | None
 
     @property
     def mode_name(self) -> str: ...

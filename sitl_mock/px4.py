@@ -46,8 +46,7 @@ from __future__ import annotations
 import math
 from typing import ClassVar
 
-from pymavlink.dialects.v20 import ardupilotmega as mavlink
-
+from offboard.mavlink.dialect import mavlink
 from sitl_mock import extra_messages as xm
 from sitl_mock.autopilot import (
     AttitudeSetpoint,
@@ -60,6 +59,7 @@ from sitl_mock.autopilot import (
 from sitl_mock.guidance import IDLE, Command
 from sitl_mock.personality import LinkPort as Link
 from sitl_mock.personality import VehiclePort, register
+from sitl_mock.sim_params import SihParams
 
 R = mavlink  # MAV_RESULT_* and friends
 
@@ -134,6 +134,10 @@ class Px4(Autopilot):
             kind = mavlink.MAV_PARAM_TYPE_INT32 if isinstance(value, int) else mavlink.MAV_PARAM_TYPE_REAL32
             self.add_param(name, kind, value)
         self.params["MPC_THR_HOVER"].on_set = lambda v: self.guidance.set_hover_throttle(float(v))
+        #: SIH's own simulation parameters (SIH_MASS, SIH_T_MAX, SIH_KDV …), what a SITL is disturbed with.
+        self.sim = SihParams(self.phys, pcfg.sih, veh.record)
+        for sp in self.sim.params():
+            self.add_param(sp.name, sp.mav_type, sp.value, sp.on_set)
         # Parameters read every physics step, cached in the units used (refreshed on PARAM_SET).
         for name in ("COM_OF_LOSS_T", "COM_DISARM_LAND", "COM_DISARM_PRFLT"):
             self.params[name].on_set = lambda v: self._cache_params()

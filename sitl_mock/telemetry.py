@@ -18,9 +18,8 @@ import math
 from collections.abc import Iterable
 from typing import Any
 
-from pymavlink.dialects.v20 import ardupilotmega as mavlink
-
 from offboard.frames import euler_from_quat, rotate
+from offboard.mavlink.dialect import mavlink
 from sitl_mock import extra_messages
 from sitl_mock.config import BatteryConfig, HomeConfig, StreamRates
 from sitl_mock.multirotor import Multirotor

@@ -21,10 +21,9 @@ import socket
 from collections.abc import Sequence
 from typing import Any
 
-from pymavlink.dialects.v20 import ardupilotmega as mavlink
-
 from offboard.mavlink.codec import MavCodec
 from offboard.mavlink.connection import MavConnection
+from offboard.mavlink.dialect import mavlink
 from sitl_mock.config import MockConfig, load_mock_config
 
 GCS_SYSID, GCS_COMPID = 245, 190  #: MAVSDK's ground-station ids
@@ -38,18 +37,19 @@ def free_port(kind: int = socket.SOCK_DGRAM) -> int:
 
 def mock_config(personality: str = "px4", sets: Sequence[str] = (), speedup: float = 1e9,
                 udp: bool = True, tcp: bool = False, vehicle: str | None = None,
-                estimator: str = "ideal") -> tuple[MockConfig, int, int]:
+                estimator: str = "ideal", memory: str | None = None) -> tuple[MockConfig, int, int]:
     """(config, vehicle port, client port) with UDP (and/or TCP) on fresh ports; *vehicle* None:
     the personality's default vehicle.
 
     UDP: the vehicle listens on the first port and sends to the second (PX4 style). TCP: the
-    vehicle serves on the first port (the second is unused). *estimator* is the estimator model
+    vehicle serves on the first port (the second is unused). *memory*: an in-process link
+    ``mem:MEMORY`` too (:mod:`offboard.mavlink.memory`). *estimator* is the estimator model
     (``estimator.model``): ``ideal`` here, unlike the shipped default ``ekf``, because protocol and
     dynamics tests compare telemetry with truth exactly; a ``sets`` entry still overrides it.
     """
     p_vehicle = free_port(socket.SOCK_STREAM if tcp and not udp else socket.SOCK_DGRAM)
     p_client = free_port()
-    link: dict[str, Any] = {"udp_listen": None, "udp_send": None, "tcp": None}
+    link: dict[str, Any] = {"udp_listen": None, "udp_send": None, "tcp": None, "memory": memory}
     if udp:
         link["udp_listen"] = f"127.0.0.1:{p_vehicle}"
         link["udp_send"] = f"127.0.0.1:{p_client}"

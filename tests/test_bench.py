@@ -12,7 +12,7 @@ import pytest
 
 from offboard.bench.flood import KINDS, flood, junk_pool
 from offboard.cli import main
-from offboard.daemon.daemon import LoopStats
+from offboard.daemon.schedulers import LoopStats
 from offboard.mavlink.codec import MavCodec
 
 CONTROLLER = [f"controller.{v}_{o}_step_us" for v in ("robust", "paper", "pid") for o in ("torque", "rates")]
@@ -95,6 +95,6 @@ def test_flood_accounts_for_what_it_sent():
 def test_lateness_statistic_counts_setpoints_later_than_one_period():
     st = LoopStats(period_s=0.004, lateness_s=[0.0002, 0.0039, 0.0041, 0.0120])
     s = st.summary()
-    assert s["late_setpoints"] == 2.0
-    assert s["lateness_max_ms"] == pytest.approx(12.0)
-    assert LoopStats().summary()["late_setpoints"] is None  # lockstep: nothing measured
+    assert s.late_setpoints == 2
+    assert s.lateness_max_ms == pytest.approx(12.0)
+    assert LoopStats().summary().late_setpoints is None  # lockstep: nothing measured

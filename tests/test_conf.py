@@ -110,3 +110,19 @@ def test_cli_reports_config_errors_with_exit_code_2(tmp_path: Path, capsys: pyte
     assert "missing.yaml: file not found" in err and "Traceback" not in err
     code = main(["paper", "--set", "plant.mass_kg=x", "--out", str(tmp_path / "o")])
     assert code == 2
+
+
+def test_a_file_read_again_is_parsed_once_and_handed_out_as_a_fresh_tree(tmp_path) -> None:
+    from offboard import conf
+
+    p = tmp_path / "c.yaml"
+    p.write_text("a: {b: [1, 2]}\n")
+    first = conf.read_yaml(p)
+    first["a"]["b"].append(3)  # the caller's own tree: layers merge into it
+    assert conf.read_yaml(p) == {"a": {"b": [1, 2]}}
+    assert (str(p), "a: {b: [1, 2]}\n") in conf._PARSED  # kept by path and text
+    p.write_text("a: {b: [4]}\n")  # an edited file is parsed again
+    assert conf.read_yaml(p) == {"a": {"b": [4]}}
+    p.write_text("a: [unclosed\n")
+    with pytest.raises(ConfigError):
+        conf.read_yaml(p)

@@ -13,6 +13,7 @@ import pytest
 
 from offboard.cli import main
 from offboard.daemon.daemon import OffboardDaemon
+from offboard.daemon.outcome import HandOver, Phase, StopCause, StopKind
 from offboard.demo import run_demo
 from offboard.mavlink.connection import MavConnection
 from sitl_mock.vehicle import MockVehicle
@@ -46,7 +47,7 @@ async def test_ardupilot_full_flight() -> None:
     m = run.metrics
     _assert_good_flight(m)
     assert m["mode_changes"][-2:] == ["GUIDED", "LAND"]
-    assert any("GUID_OPTIONS = 8" in e for e in m["events"])
+    assert run.result.guid_options == 8
     # quad-x's ArduCopter tune (no rate-target acceleration limit): the 30° command is overshot by
     # little, as on PX4.
     assert m["max_tilt_rad"] <= TILT_LIMIT + math.radians(3)
@@ -79,53 +80,54 @@ async def test_hover_converges_with_30_ms_latency_and_20_percent_loss_both_ways(
 async def test_telemetry_blackout_hands_over_within_the_staleness_limit() -> None:
     run = await run_demo("px4", sets=["mock.faults.outbound.blackout_s=[[20.0, 24.0]]"])
     res = run.result
-    stops = [(t, e) for t, e in res.events if e.startswith("law stopped")]
-    assert stops and "telemetry stale" in stops[0][1]
+    assert res.stop.cause is StopCause.TELEMETRY_STALE and res.stop.kind is StopKind.FAILED
     # Vehicle time of the stop: the last sample before 20 s plus the 0.3 s limit, within a tick.
-    assert 20.0 + 0.3 - 0.02 <= stops[0][0] <= 20.0 + 0.3 + 0.05
+    assert res.stopped_at_s is not None and 20.0 + 0.3 - 0.02 <= res.stopped_at_s <= 20.0 + 0.3 + 0.05
     assert res.modes[-1] == "AUTO.LOITER"
-    assert any("hand-over to AUTO.LOITER confirmed" in e for _, e in res.events)
+    assert res.handover == HandOver("AUTO.LOITER", confirmed=True)
     assert not res.ok
 
 
 async def test_mode_change_by_another_client_stops_commanding() -> None:
     async def gcs_takes_over(daemon: OffboardDaemon, mock: MockVehicle, port: int) -> None:
         await mock.clock.sleep_until(15.0)  # simulated time: the flight is in its hover by then
-        assert daemon.phase == "flying"
+        assert daemon.phase is Phase.FLYING
         async with MavConnection(f"udpout:127.0.0.1:{port}", 245, 190) as gcs:
             gcs.send(gcs.mav.command_long_encode(1, 1, 176, 0, 1, 4, 3, 0, 0, 0, 0))  # AUTO.LOITER
             await asyncio.sleep(0.5)
 
-    run = await run_demo("px4", during=gcs_takes_over)
+    run = await run_demo("px4", during=gcs_takes_over, link="udp")  # the GCS speaks UDP to the mock
     res = run.result
-    assert "by someone else" in res.reason and not res.ok
+    assert res.stop.cause is StopCause.MODE_CHANGED and res.stop.kind is StopKind.EXTERNAL and not res.ok
+    assert res.stop.detail == "AUTO.LOITER"
     assert res.modes[-1] == "AUTO.LOITER" and run.mock.mode == "AUTO.LOITER"
-    # After the take-over the daemon sent nothing more that the vehicle flew.
-    assert not any("hand-over" in e for _, e in res.events)
+    # After the take-over the daemon asked for nothing more: no hand-over.
+    assert res.handover == HandOver() and res.phases[-1][1] is Phase.DONE
+    assert Phase.HANDOVER not in [p for _, p in res.phases]
 
 
 async def test_stop_request_mid_flight_hands_over_to_hold() -> None:
     async def interrupt(daemon: OffboardDaemon, mock: MockVehicle, port: int) -> None:
         await mock.clock.sleep_until(12.0)  # simulated time: the flight is in its hover by then
-        assert daemon.phase == "flying"
+        assert daemon.phase is Phase.FLYING
         daemon.stop_request.set()
 
     run = await run_demo("px4", during=interrupt)
     res = run.result
-    assert res.reason.startswith("stop requested")
-    assert any("hand-over to AUTO.LOITER confirmed" in e for _, e in res.events)
+    assert res.stop.cause is StopCause.SIGNAL and res.stop.kind is StopKind.REQUESTED and res.ok
+    assert res.handover == HandOver("AUTO.LOITER", confirmed=True)
     assert run.mock.mode == "AUTO.LOITER" and run.mock.armed  # holding in the air, as asked
 
 
 async def test_vehicle_restart_mid_flight_is_noticed_and_failed_safe() -> None:
     async def restart(daemon: OffboardDaemon, mock: MockVehicle, port: int) -> None:
         await mock.clock.sleep_until(12.0)  # simulated time: the flight is in its hover by then
-        assert daemon.phase == "flying"
+        assert daemon.phase is Phase.FLYING
         cfg = mock.config
         await mock.stop()
         await asyncio.sleep(0.2)  # the old socket closes on the next loop iterations
         async with MockVehicle(cfg) as again:
-            while daemon.phase != "done":  # noqa: ASYNC110 - the daemon exposes no event for this
+            while daemon.phase is not Phase.DONE:  # noqa: ASYNC110 - the daemon exposes no event for this
                 await asyncio.sleep(0.01)
             # The new vehicle's first grant (the daemon's next tick, ~12 s) lets it run up to there
             # at once; the daemon is done within a few of its frames.
@@ -136,7 +138,8 @@ async def test_vehicle_restart_mid_flight_is_noticed_and_failed_safe() -> None:
     assert not res.ok
     # Its clock from 0, disarmed in AUTO.LOITER: the daemon stops the law on whichever it sees first —
     # the disarm (two HEARTBEATs of the new vehicle), stale telemetry, or the confirmed reboot.
-    assert any(w in res.reason for w in ("rebooted", "stopped answering", "stale", "disarmed")), res.reason
+    assert res.stop.cause in (StopCause.REBOOTED, StopCause.VEHICLE_SILENT, StopCause.TELEMETRY_STALE,
+                              StopCause.DISARMED), res.stop
 
 
 def test_garbage_connect_url_is_a_clear_error(capsys: pytest.CaptureFixture[str]) -> None:
@@ -176,8 +179,8 @@ def test_demo_command_writes_metrics_recording_and_figures(tmp_path, capsys) -> 
 async def test_geofence_breach_hands_over_to_hold() -> None:
     run = await run_demo("px4", sets=["offboard.daemon.geofence.max_enu_m=[100.0, 100.0, 6.0]"])
     res = run.result
-    assert "geofence breached" in res.reason and not res.ok
-    assert any("hand-over to AUTO.LOITER confirmed" in e for _, e in res.events)
+    assert res.stop.cause is StopCause.GEOFENCE and not res.ok
+    assert res.handover == HandOver("AUTO.LOITER", confirmed=True)
     z = run.result.record.rows["z_m"]
     assert max(z) < 7.5  # stopped on the way up to 10 m, soon after crossing 6 m
 
@@ -195,8 +198,9 @@ async def test_fast_loop_rates(rate_hz: float) -> None:
 async def test_takeoff_that_does_not_climb_in_time_is_handed_over() -> None:
     run = await run_demo("px4", sets=["offboard.daemon.takeoff_timeout_s=0.5"])
     res = run.result
-    assert res.reason.startswith("take-off did not reach") and not res.ok
-    assert any("hand-over to AUTO.LOITER confirmed" in e for _, e in res.events)
+    assert res.stop.cause is StopCause.TAKEOFF_TIMEOUT and not res.ok
+    assert res.stop.detail == "1.5 m within 0.5 s"
+    assert res.handover == HandOver("AUTO.LOITER", confirmed=True)
 
 
 async def test_pid_baseline_flies_the_paper_heading_turn_within_its_body_rate_limits() -> None:

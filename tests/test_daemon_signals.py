@@ -9,6 +9,8 @@ import sys
 import time
 from pathlib import Path
 
+from offboard.daemon.outcome import HandOver, StopCause
+from offboard.hil.judge import read_flight
 from sitl_mock.testing import free_port
 
 BIN = Path(sys.executable).parent
@@ -45,11 +47,15 @@ def test_sigint_mid_flight_hands_over_to_hold_and_exits_0(tmp_path: Path) -> Non
         daemon.send_signal(signal.SIGINT)
         out, _ = daemon.communicate(timeout=30)
         assert daemon.returncode == 0, out
-        assert "hand-over to AUTO.LOITER confirmed" in out and "stop requested" in out
+        # What the recording says the flight came to (the same typed result as a live one).
+        res = read_flight(tmp_path / "f.mcap").result
+        assert res.stop.cause is StopCause.SIGNAL and res.handover == HandOver("AUTO.LOITER", confirmed=True)
+        assert res.ok
         # The mock saw the switch to Hold while still armed (holding in the air).
         lines = _wait_for_line(mock, "AUTO.LOITER", 10.0)
         assert not any("disarmed" in line for line in lines)
         assert (tmp_path / "f.mcap").stat().st_size > 10_000
+        assert "result: ok — stop requested (signal)" in out  # the summary printed for people
     finally:
         for proc in (daemon, mock):
             if proc is not None and proc.poll() is None:

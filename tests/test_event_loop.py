@@ -1,5 +1,5 @@
 """The wall-clock loop that steps the law on each complete new sample, with the timer as its
-watchdog (offboard/daemon/daemon.py, ``daemon.step_on_telemetry``; issue 12 part 4).
+watchdog (offboard/daemon/schedulers.py, ``daemon.step_on_telemetry``; issue 12 part 4).
 
 Real time against the in-process mock (``sitl-mock --speedup 1``'s code), a short mission. These
 tests check what the loop did — which ticks came from telemetry, which from the watchdog, that the
@@ -16,8 +16,9 @@ from typing import Any
 
 import pytest
 
-from offboard.daemon.daemon import WATCHDOG_PERIODS, _newer
 from offboard.daemon.mission import Hover, Mission, load_mission
+from offboard.daemon.outcome import StopCause
+from offboard.daemon.schedulers import WATCHDOG_PERIODS, _newer
 from offboard.demo import fly_mock
 from offboard.mavlink.connection import MavConnection
 from offboard.recording import McapRecording
@@ -45,15 +46,15 @@ async def test_real_time_flight_steps_on_telemetry_and_replays_exactly(tmp_path:
     run = await fly_mock(personality, _short_mission(), lockstep=False, record=path,
                          offboard_overrides=[({"daemon": {"rate_hz": 100.0}}, "test")])
     res = run.result
-    assert res.reason == "mission complete", res.events[-8:]
+    assert res.stop.cause is StopCause.MISSION_COMPLETE and res.ok, res.events[-8:]
     lp = res.loop
-    assert lp["step_on_telemetry"] is True and lp["phase_locked"] is None
-    assert lp["telemetry_steps"] + lp["timer_steps"] == lp["ticks"]
-    assert lp["sample_latency_p50_ms"] is not None and lp["latency_p50_ms"] is not None
+    assert lp.step_on_telemetry is True and lp.phase_locked is None
+    assert lp.telemetry_steps + lp.timer_steps == lp.ticks
+    assert lp.sample_latency_p50_ms is not None and lp.latency_p50_ms is not None
     rec = McapRecording(path)
     ticks = [m.data for m in rec.messages(["/daemon/tick"])]
     triggers = [d.get("trigger") for d in ticks]
-    assert set(triggers) <= {"telemetry", "timer"} and triggers.count("telemetry") == lp["telemetry_steps"]
+    assert set(triggers) <= {"telemetry", "timer"} and triggers.count("telemetry") == lp.telemetry_steps
     # Flying, with ATTITUDE + LOCAL_POSITION_NED at the loop rate, nearly every tick is a telemetry
     # step; the watchdog only fills gaps longer than 1.5 periods (a late sample, a loaded machine).
     # (Before ArduPilot's EKF has a position there is no complete sample: the watchdog does it all.)
@@ -76,10 +77,10 @@ async def test_the_watchdog_keeps_the_setpoints_going_when_telemetry_stops(tmp_p
     run = await fly_mock("px4", mission, lockstep=False,
                          mock_overrides=[({"faults": {"outbound": {"blackout_s": [[8.0, 8.2]]}}}, "test")])
     res = run.result
-    assert res.reason == "mission complete", res.events[-8:]
+    assert res.stop.cause is StopCause.MISSION_COMPLETE and res.ok, res.events[-8:]
     assert run.mock.counters.faults_outbound.blacked_out > 10
     # 0.2 s at 100 Hz: ~19 watchdog steps (the first 1.5 periods after the last sample, then 1 each).
-    assert res.loop["timer_steps"] >= 0.2 / 0.01 - WATCHDOG_PERIODS - 3, res.loop
+    assert res.loop.timer_steps >= 0.2 / 0.01 - WATCHDOG_PERIODS - 3, res.loop
 
 
 async def test_tcp_links_send_without_nagle() -> None:
@@ -120,7 +121,7 @@ async def test_real_time_flight_over_tcp_like_ardupilot_sitl(tmp_path: Path) -> 
     async with MockVehicle(mock_cfg):
         with Recorder(path, config=to_plain(settings), metadata={"command": "test"}) as rec:
             res = await OffboardDaemon(settings, _short_mission(), f"tcp:127.0.0.1:{port}", recorder=rec).run()
-    assert res.reason == "mission complete", res.events[-8:]
-    assert res.autopilot == "ardupilot" and res.loop["telemetry_steps"] > 300
+    assert res.stop.cause is StopCause.MISSION_COMPLETE and res.ok, res.events[-8:]
+    assert res.autopilot == "ardupilot" and res.loop.telemetry_steps > 300
     report = replay_recording(path)
     assert report["compared_setpoints"] > 200 and report["max_abs_setpoint_diff"] == 0.0, report

@@ -15,6 +15,7 @@ import asyncio
 import collections
 import contextlib
 import itertools
+import json
 import math
 import signal
 import subprocess
@@ -28,8 +29,9 @@ import pytest
 
 from offboard.conf import to_plain
 from offboard.daemon.config import load_daemon_settings
-from offboard.daemon.daemon import DaemonResult, OffboardDaemon
+from offboard.daemon.daemon import OffboardDaemon
 from offboard.daemon.mission import load_mission
+from offboard.daemon.outcome import DaemonResult, HandOver, NoticeKind, Phase, StopCause
 from offboard.daemon.state import StateAssembler
 from offboard.demo import run_demo
 from offboard.mavlink.codec import MavCodec
@@ -71,7 +73,7 @@ def check_recording(path: Path, res: DaemonResult, *, lockstep: bool = True) -> 
     assert not rec.truncated and not rec.problems, rec.problems
     for topic in FLIGHT_TOPICS:
         assert counts[topic] > 0, topic
-    assert counts["/daemon/tick"] == res.loop["ticks"]
+    assert counts["/daemon/tick"] == res.loop.ticks
     assert counts["/setpoint"] == counts["/mavlink/out"]
     assert counts["/vehicle/state"] == counts["/control/signals"] == len(res.record.rows["t_s"])
     assert counts["/events"] == len(res.events)
@@ -86,6 +88,11 @@ def check_recording(path: Path, res: DaemonResult, *, lockstep: bool = True) -> 
 
 def _events(res: DaemonResult, prefix: str) -> list[tuple[float, str]]:
     return [(t, e) for t, e in res.events if e.startswith(prefix)]
+
+
+def _entered(res: DaemonResult, phase: Phase) -> list[float]:
+    """The times the flight entered *phase*."""
+    return [t for t, p in res.phases if p is phase]
 
 
 def _assert_good_flight(m: dict[str, Any]) -> None:
@@ -113,20 +120,18 @@ async def test_link_down_both_ways_for_2_s_hands_over_to_hold(tmp_path: Path) ->
     run = await run_demo("px4", sets=["mock.faults.inbound.blackout_s=[[20.0, 22.0]]",
                                       "mock.faults.outbound.blackout_s=[[20.0, 22.0]]"], record=path)
     res, mock = run.result, run.mock
-    stops = _events(res, "law stopped")
-    assert len(stops) == 1 and "telemetry stale" in stops[0][1]
-    assert 20.0 + 0.3 - 0.02 <= stops[0][0] <= 20.0 + 0.3 + 0.05
+    assert res.stop.cause is StopCause.TELEMETRY_STALE and res.stopped_at_s is not None
+    assert 20.0 + 0.3 - 0.02 <= res.stopped_at_s <= 20.0 + 0.3 + 0.05
     # The vehicle's failsafe, on its own clock, 1 s after the last setpoint that reached it (< 20 s).
     fs = mock.events_of("failsafe")
     assert "offboard lost" in fs[0].detail and 20.9 <= fs[0].t_s <= 21.01
     assert [e.detail for e in fs[1:]] == ["cleared by mode change"]  # the daemon's Hold, once the link is back
     assert fs[1].t_s >= 22.0
-    assert _events(res, "hand-over to AUTO.LOITER confirmed")
-    assert not any("stopped answering" in e for _, e in res.events)
-    assert len(_events(res, "offboard control started")) == 1  # no resumption
+    assert res.handover == HandOver("AUTO.LOITER", confirmed=True)
+    assert len(_entered(res, Phase.FLYING)) == 1  # no resumption
     assert mock.mode == "AUTO.LOITER" and mock.armed and res.modes[-1] == "AUTO.LOITER"
     assert mock.truth.pos_ned_m[2] < -1.0  # holding in the air, not on the ground
-    assert not res.ok and res.reason.startswith("telemetry stale")
+    assert not res.ok
     faults = mock.counters
     assert faults.faults_inbound.blacked_out > 0 and faults.faults_outbound.blacked_out > 0
     check_recording(path, res)
@@ -150,15 +155,14 @@ async def test_boot_clock_jump_to_zero_is_taken_as_a_reboot_and_handed_over(tmp_
     run = await run_demo("px4", during=during, record=path)
     res, mock = run.result, run.mock
     assert reset.rewritten > 100
-    assert res.reason.startswith("telemetry stale") and not res.ok
-    assert "the vehicle's clock went back to 0.000 s (from 14.990 s)" in res.reason
-    stops = _events(res, "law stopped")
-    assert len(stops) == 1 and 15.0 + 0.3 - 0.02 <= stops[0][0] <= 15.0 + 0.3 + 0.05
-    jumps = _events(res, "vehicle clock went back")
-    assert len(jumps) == 1 and jumps[0][1].startswith("vehicle clock went back from 14.990 s to 0.000 s")
-    assert "HEARTBEAT on the new clock" in jumps[0][1]
-    assert 15.25 <= jumps[0][0] <= 15.0 + 1.02
-    assert _events(res, "hand-over to AUTO.LOITER confirmed")
+    assert res.stop.cause is StopCause.TELEMETRY_STALE and not res.ok
+    assert res.stop.note == "the vehicle's clock went back to 0.000 s (from 14.990 s): a reboot, if it persists"
+    assert res.stopped_at_s is not None and 15.0 + 0.3 - 0.02 <= res.stopped_at_s <= 15.0 + 0.3 + 0.05
+    (jump,) = res.clock_jumps
+    assert jump.back and (jump.from_s, jump.to_s) == (pytest.approx(14.99), 0.0)
+    assert jump.by_heartbeat  # a HEARTBEAT on the new clock corroborated it
+    assert 15.25 <= jump.t_s <= 15.0 + 1.02
+    assert res.handover == HandOver("AUTO.LOITER", confirmed=True)
     assert mock.mode == "AUTO.LOITER" and mock.armed and mock.truth.pos_ned_m[2] < -1.0
     # The law flew on the state from before the jump until it was stale, and no step used a sample
     # from after it: every flying tick's state time is before 15 s.
@@ -210,10 +214,12 @@ async def test_duplicated_and_reordered_telemetry_flies_the_clean_bounds(tmp_pat
     ls = run.result.link_stats
     fo = run.mock.counters.faults_outbound
     assert fo.duplicated > 1000 and fo.reordered > 1000
-    assert ls["telemetry_duplicates"] > 500 and ls["telemetry_out_of_order"] > 500
-    assert ls["telemetry_non_finite"] == {}
-    counters = _events(run.result, "link counters")
-    assert counters and '"telemetry_duplicates": ' in counters[0][1]
+    assert ls.telemetry_duplicates > 500 and ls.telemetry_out_of_order > 500
+    assert ls.telemetry_non_finite == {}
+    # The counters are in the recording too (its last event, as JSON).
+    counters = _events(run.result, "link counters: ")
+    assert len(counters) == 1
+    assert json.loads(counters[0][1].removeprefix("link counters: "))["telemetry_duplicates"] == ls.telemetry_duplicates
     check_recording(path, run.result)
 
 
@@ -262,14 +268,14 @@ async def test_second_vehicle_on_the_same_port_is_ignored(tmp_path: Path, pinned
         await _intruder(daemon.link.conn.transport.local_address[1], mock.clock, 0.0 if pinned else 2.0)
 
     sets = ["offboard.daemon.sysid=1"] if pinned else []
-    run = await run_demo("px4", during=during, sets=sets, record=path)
+    run = await run_demo("px4", during=during, sets=sets, record=path, link="udp")  # an intruder on UDP
     _assert_good_flight(run.metrics)
     res = run.result
     assert res.modes == ["AUTO.LOITER", "OFFBOARD", "AUTO.LAND", "OFFBOARD"]  # OFFBOARD again after the landing disarm
-    assert _events(res, "connected to system 1")
+    assert res.target_system == 1
     ls = res.link_stats
-    assert ls["filtered_by_system"].get(2, 0) > 3000 and set(ls["filtered_by_system"]) == {2}
-    assert len(_events(res, "ignoring MAVLink from system 2")) == 1
+    assert ls.filtered_by_system.get(2, 0) > 3000 and set(ls.filtered_by_system) == {2}
+    assert [n.detail for n in res.notices if n.kind is NoticeKind.OTHER_SYSTEM] == ["2"]  # noticed once
     # Nothing of system 2 reached the state: never near its position, never its 0.6 rad roll.
     rows = res.record.rows
     far = math.dist(INTRUDER_NED, (0.0, 0.0, 0.0)) / 2
@@ -313,8 +319,8 @@ async def test_vehicle_process_killed_and_restarted_is_failed_safe(tmp_path: Pat
             daemon = OffboardDaemon(settings, mission, f"udpin:127.0.0.1:{p_daemon}",
                                     remotes=(("127.0.0.1", p_vehicle),), recorder=rec)
             task = asyncio.get_running_loop().create_task(daemon.run())
-            assert await _wait(lambda: daemon.phase == "flying" or task.done(), 30.0), "never reached offboard"
-            assert daemon.phase == "flying", task.exception() if task.done() else daemon.events
+            assert await _wait(lambda: daemon.phase is Phase.FLYING or task.done(), 30.0), "never reached offboard"
+            assert daemon.phase is Phase.FLYING, task.exception() if task.done() else daemon.events
             t_flying = daemon.vehicle_time_s
             assert await _wait(lambda: daemon.vehicle_time_s >= t_flying + 0.5 or task.done(), 5.0)
             procs[0].send_signal(signal.SIGKILL)
@@ -328,18 +334,15 @@ async def test_vehicle_process_killed_and_restarted_is_failed_safe(tmp_path: Pat
             with contextlib.suppress(ProcessLookupError):
                 p.send_signal(signal.SIGKILL)
             p.wait(5.0)
-    stops = _events(res, "law stopped")
     # Stale telemetry (0.3 s after the kill) — or, if the loop was starved that long on a loaded
     # machine, the restarted vehicle's clock going back (a reboot): both stop the law.
-    assert len(stops) == 1, res.events
-    assert "telemetry stale" in stops[0][1] or "vehicle rebooted" in stops[0][1], res.events
-    assert not res.ok
+    assert res.stop.cause in (StopCause.TELEMETRY_STALE, StopCause.REBOOTED), res.events
+    assert len(_entered(res, Phase.HANDOVER)) == 1 and not res.ok
     # The restarted vehicle answered the hand-over (Hold), or — on a machine too slow to start it in
     # the retries' time — the daemon says so and still ends (never streams on, never hangs).
-    handed = _events(res, "hand-over to AUTO.LOITER")
-    assert len(handed) == 1
-    assert "confirmed" in handed[0][1] or "NOT confirmed" in res.reason
+    assert res.handover.mode == "AUTO.LOITER"
+    assert res.handover.confirmed or res.reason.endswith("was not confirmed")
     assert wall_s < 30.0
-    if "confirmed" in handed[0][1]:  # the new process's telemetry (its clock from 0) was seen as a reboot
-        assert daemon.assembler.reboots == 1 and len(_events(res, "vehicle clock went back")) == 1
+    if res.handover.confirmed:  # the new process's telemetry (its clock from 0) was seen as a reboot
+        assert daemon.assembler.reboots == 1 and [j.back for j in res.clock_jumps] == [True]
     check_recording(path, res, lockstep=False)

@@ -210,13 +210,12 @@ def test_non_finite_telemetry_does_not_stop_a_flight(items: list[tuple[int, Any]
     sent0 = len(conn.sent)
     # Hold the state time: the ticks stay within the staleness limit of the last good sample.
     for m in msgs:
-        d._on_message(m, 0.0)
-        d._tick(1.008)
-        d._send_setpoint(1.008)
-    assert d._law_stop is None
+        d.on_message(m, 0.0)
+        d.step(1.008)
+    assert d.supervisor.pending is None
     assert len(conn.sent) - sent0 == len(msgs)
     assert sum(d.assembler.stats.non_finite.values()) == len(msgs)
-    assert inbound.assert_setpoints_safe(conn.sent, d.max_rates) == len(conn.sent)
+    assert inbound.assert_setpoints_safe(conn.sent, d.output.max_rates) == len(conn.sent)
 
 
 # ----------------------------------------------------------------------------------------------- (c) mock
@@ -264,9 +263,9 @@ def test_an_old_grant_does_not_swallow_the_marker_of_the_newest() -> None:
         h.veh.links[0]._tx = lambda data: markers.extend(
             m.time_boot_ms for m in MavCodec(255, 0).decode(data, True) if m.get_type() == "SYSTEM_TIME")
         # The newest grant far ahead, then a stale one: the mock answers the stale one at once ...
-        h.veh._on_grant_ms(3_600_000)
-        h.veh._on_grant_ms(10)
-        assert h.veh._marker_for != 3_600_000_000
+        h.veh.lockstep.on_grant_ms(3_600_000)
+        h.veh.lockstep.on_grant_ms(10)
+        assert h.veh.lockstep.marker_for != 3_600_000_000
         # ... and goes on in batches, yielding between them (each feed turns the loop a few times).
         h.feed([])
         assert h.veh.t_us < 1_000_000
@@ -504,19 +503,19 @@ async def test_a_flight_under_a_stream_of_malformed_frames_completes(pinned: boo
             sock.close()
 
     run = await run_demo("px4", sets=["mission=hover-3m", f"offboard.daemon.pin_vehicle_address={str(pinned).lower()}"],
-                         during=spray)
+                         during=spray, link="udp")  # sprayed at both UDP ports
     m = run.metrics
     assert m["ok"], (m["reason"], m["events"][-10:])
     assert m["disarmed"] and m["landed"]
     assert injected[0] > 50
     stats = run.result.link_stats
     if pinned:
-        assert stats["other_address_chunks"] > injected[0] // 2 and stats["other_address_vehicle_frames"] > 10
-        assert stats["telemetry_non_finite"] == {} and stats["filtered_by_system"].get(7, 0) > 0
+        assert stats.other_address_chunks > injected[0] // 2 and stats.other_address_vehicle_frames > 10
+        assert stats.telemetry_non_finite == {} and stats.filtered_by_system.get(7, 0) > 0
     else:
-        assert sum(stats["codec_bad"].values()) > 10 and sum(stats["telemetry_non_finite"].values()) > 0
-        assert stats["other_address_chunks"] == 0
-    assert stats["other_system"] > 0
+        assert sum(stats.codec_bad.values()) > 10 and sum(stats.telemetry_non_finite.values()) > 0
+        assert stats.other_address_chunks == 0
+    assert stats.other_system > 0
     assert run.mock.counters.bad_frames > 10
     assert run.mock.counters.ignored_setpoints  # the NaN setpoints, ignored
     assert inbound.assert_setpoints_safe(sent, (run.settings.controller.limits.max_roll_rate_rad_s,

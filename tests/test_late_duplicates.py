@@ -18,11 +18,12 @@ from typing import Any
 
 import pytest
 
-from offboard.daemon.daemon import DaemonResult, OffboardDaemon
+from offboard.daemon.daemon import OffboardDaemon
+from offboard.daemon.outcome import DaemonResult, NoticeKind, Phase
 from offboard.demo import run_demo
 from offboard.mavlink.codec import MavCodec
 from sitl_mock.vehicle import MockVehicle
-from tests.test_faults import _assert_good_flight, _events, check_recording
+from tests.test_faults import _assert_good_flight, check_recording
 
 # The demo (paper-hover, PX4): offboard control from 3.0 s, take-off until ~5.0 s, hover until ~35 s,
 # then AUTO.LAND until the disarm at ~52 s (simulated time).
@@ -32,7 +33,7 @@ TAKEOFF, HOVER, LANDING = (3.0, 5.0), (8.0, 33.0), (35.5, 50.0)
 def _assert_no_time_going_back(res: DaemonResult) -> None:
     times = [t for t, _ in res.events]
     assert all(a <= b for a, b in itertools.pairwise(times)), res.events
-    assert not _events(res, "vehicle clock went back") and not _events(res, "vehicle clock jumped")
+    assert not res.clock_jumps
 
 
 @pytest.mark.parametrize("phase, window, ages, hz", [
@@ -58,8 +59,8 @@ async def test_late_duplicates_of_any_age_and_rate_do_not_disturb_the_flight(
     ls = res.link_stats
     # Most copies are of ATTITUDE / LOCAL_POSITION_NED (the mock's most frequent frames), and each of
     # those is off the time base (older than the newest sample by more than 1 s), dropped, counted.
-    assert 0.5 * copies <= ls["telemetry_off_base"] <= copies
-    assert ls["telemetry_time_bases_dropped"] >= ls["telemetry_off_base"] - 1
+    assert 0.5 * copies <= ls.telemetry_off_base <= copies
+    assert ls.telemetry_time_bases_dropped >= ls.telemetry_off_base - 1
     check_recording(path, res)
 
 
@@ -105,9 +106,9 @@ async def test_one_late_telemetry_datagram_is_dropped_and_counted(at_s: float, a
     res = run.result
     _assert_no_time_going_back(res)
     assert abs(seen["stamp_ms"] * 1e-3 - (at_s - age_s)) < 0.02
-    assert seen["off_base_before"] == 0 and res.link_stats["telemetry_off_base"] == 1
-    off = _events(res, "ignoring telemetry off the vehicle's time base")
-    assert len(off) == 1 and at_s <= off[0][0] <= at_s + 0.02
+    assert seen["off_base_before"] == 0 and res.link_stats.telemetry_off_base == 1
+    off = [n for n in res.notices if n.kind is NoticeKind.OFF_BASE]
+    assert len(off) == 1 and at_s <= off[0].t_s <= at_s + 0.02
 
 
 async def test_frames_claiming_the_vehicle_from_another_address_are_dropped_and_counted() -> None:
@@ -117,8 +118,11 @@ async def test_frames_claiming_the_vehicle_from_another_address_are_dropped_and_
     fake = MavCodec(1, 1)
     mav = fake.mav
 
+    seen: dict[str, Any] = {}
+
     async def spoof(daemon: OffboardDaemon, mock: MockVehicle, port: int) -> None:
-        while daemon.phase != "flying":
+        seen["daemon"] = daemon
+        while daemon.phase is not Phase.FLYING:
             await mock.clock.sleep(0.1)
         sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         p_daemon = daemon.link.conn.transport.local_address[1]
@@ -134,13 +138,13 @@ async def test_frames_claiming_the_vehicle_from_another_address_are_dropped_and_
         finally:
             sock.close()
 
-    run = await run_demo("px4", during=spoof)
+    run = await run_demo("px4", during=spoof, link="udp")  # a spoofer on UDP
     _assert_good_flight(run.metrics)
     res = run.result
     ls = res.link_stats
-    assert ls["other_address_chunks"] > 2000 and ls["other_address_vehicle_frames"] > ls["other_address_chunks"]
-    assert len(_events(res, "ignoring datagrams from other addresses than the vehicle's")) == 1
-    assert not _events(res, "STATUSTEXT spoofed")
+    assert ls.other_address_chunks > 2000 and ls.other_address_vehicle_frames > ls.other_address_chunks
+    assert [n.kind for n in res.notices if n.kind is NoticeKind.OTHER_ADDRESS] == [NoticeKind.OTHER_ADDRESS]
+    assert not any(text == "spoofed" for _, text in seen["daemon"].link.statustext)
     assert res.modes == ["AUTO.LOITER", "OFFBOARD", "AUTO.LAND", "OFFBOARD"]  # no AUTO.LAND before the landing
     assert max(abs(r) for r in res.record.rows["roll_rad"]) < 0.8  # the clean flight's is ~0.4 rad
 
@@ -149,8 +153,11 @@ async def test_the_address_pin_can_be_switched_off_for_links_that_move() -> None
     """``daemon.pin_vehicle_address: false``: a STATUSTEXT as system 1 from another socket is taken."""
     fake = MavCodec(1, 1)
 
+    seen: dict[str, Any] = {}
+
     async def chat(daemon: OffboardDaemon, mock: MockVehicle, port: int) -> None:
-        while daemon.phase != "flying":
+        seen["daemon"] = daemon
+        while daemon.phase is not Phase.FLYING:
             await mock.clock.sleep(0.1)
         sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
@@ -159,7 +166,8 @@ async def test_the_address_pin_can_be_switched_off_for_links_that_move() -> None
         finally:
             sock.close()
 
-    run = await run_demo("px4", sets=["offboard.daemon.pin_vehicle_address=false"], during=chat)
+    run = await run_demo("px4", sets=["offboard.daemon.pin_vehicle_address=false"], during=chat,
+                         link="udp")  # another sender on UDP
     _assert_good_flight(run.metrics)
-    assert _events(run.result, "STATUSTEXT from elsewhere")
-    assert run.result.link_stats["other_address_chunks"] == 0
+    assert any(text == "from elsewhere" for _, text in seen["daemon"].link.statustext)
+    assert run.result.link_stats.other_address_chunks == 0

@@ -4,6 +4,7 @@ vehicle uses only the shared foundation of offboard, never a control law; vehicl
 from __future__ import annotations
 
 import ast
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -48,10 +49,15 @@ FOUNDATION = ("offboard.conf", "offboard.frames", "offboard.clock", "offboard.ve
               "offboard.mavlink", "offboard.recording")
 
 
-def _imports(path: Path) -> list[str]:
-    """Every module *path* imports (TYPE_CHECKING blocks and function bodies included)."""
+def _imports(path: Path, runtime_only: bool = False) -> list[str]:
+    """Every module *path* imports (function bodies included; TYPE_CHECKING blocks too unless *runtime_only*)."""
     out = []
-    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+    tree = ast.parse(path.read_text(), str(path))
+    if runtime_only:
+        for node in ast.walk(tree):
+            if isinstance(node, ast.If) and ast.unparse(node.test) in ("TYPE_CHECKING", "typing.TYPE_CHECKING"):
+                node.body = []
+    for node in ast.walk(tree):
         if isinstance(node, ast.Import):
             out += [a.name for a in node.names]
         elif isinstance(node, ast.ImportFrom) and node.level == 0:
@@ -101,3 +107,59 @@ def test_vehicle_and_personalities_depend_one_way() -> None:
         names = _imports(root / side)
         assert not any(n == "sitl_mock.vehicle" or n.startswith("sitl_mock.vehicle.") for n in names), \
             f"{side} imports sitl_mock.vehicle"
+
+
+# ----------------------------------------------------------------------------------- offboard run
+#: What `offboard run` against a URL never loads: the mock and the paper's simulator (its plant,
+#: scenarios and runner), the demo and the figures.
+NOT_ON_THE_RUN_PATH = ("sitl_mock", "offboard.simulate", "offboard.scenario", "offboard.paper_run", "offboard.demo",
+                       "offboard.plots", "matplotlib")
+#: Loaded by `offboard run` for its parser, they dispatch the other commands, whose imports sit in their
+#: functions (`offboard demo` → offboard.demo …).
+DISPATCHERS = ("offboard.cli", "offboard.hil.cli")
+
+_RUN_PATH = """
+import json, sys
+import offboard.daemon.runner as runner
+
+seen = {}
+
+async def no_flight(settings, mission, url, record=None, reference=None):  # all of `offboard run` but the flight
+    seen.update(mission=mission.name, url=url, variant=settings.controller.variant, record=record,
+                reference=reference)
+    return 0
+
+runner.run_daemon = no_flight
+from offboard.cli import main
+
+code = main(["run", "--connect", "udpin:127.0.0.1:14540", "--mission", "figure8", "--no-record"])
+files = {m: getattr(mod, "__file__", None) for m, mod in sorted(sys.modules.items())}
+print(json.dumps({"code": code, "seen": seen, "modules": files}))
+"""
+
+
+def _on_the_run_path() -> dict[str, str | None]:
+    """The modules a fresh interpreter has loaded after `offboard run --connect URL --mission figure8`, its
+    settings and mission loaded, up to the flight (`run_daemon` stubbed)."""
+    out = subprocess.run([sys.executable, "-c", _RUN_PATH], capture_output=True, text=True, check=True).stdout
+    report = json.loads(out.strip().splitlines()[-1])
+    assert report["code"] == 0
+    assert report["seen"] == {"mission": "figure8", "url": "udpin:127.0.0.1:14540", "variant": "robust",
+                              "record": None, "reference": None}
+    return report["modules"]
+
+
+def _forbidden(name: str) -> bool:
+    return any(name == f or name.startswith(f + ".") for f in NOT_ON_THE_RUN_PATH)
+
+
+def test_offboard_run_loads_no_mock_and_no_paper_simulator() -> None:
+    modules = _on_the_run_path()
+    assert "offboard.daemon.daemon" in modules and "offboard.control.ndo_sbc" in modules  # it did load the daemon
+    assert [m for m in modules if _forbidden(m)] == []
+    # Nor will the flight: no module it loaded imports one of those, even in a function body.
+    for name, file in modules.items():
+        if name.split(".")[0] != "offboard" or name in DISPATCHERS or file is None:
+            continue
+        bad = [n for n in _imports(Path(file), runtime_only=True) if _forbidden(n)]
+        assert not bad, f"{name} (loaded by offboard run) imports {bad}"

@@ -19,6 +19,7 @@ from typing import Any
 import pytest
 
 from offboard.daemon.daemon import OffboardDaemon
+from offboard.daemon.outcome import NoticeKind, Phase
 from offboard.demo import run_demo
 from offboard.mavlink.codec import MAX_BAD_REASONS, OTHER_IDS, MavCodec
 from offboard.mavlink.connection import MavConnection
@@ -87,7 +88,8 @@ def test_transport_queue_is_bounded_drops_the_oldest_and_counts() -> None:
 
 async def test_a_burst_overflows_the_bounded_queues_and_every_datagram_is_accounted_for() -> None:
     """20,000 datagrams sent while the event loop cannot read: the kernel's socket buffer keeps what
-    fits (here about 256 datagrams of this size; its drops are counted: ``kernel_drops``), then the
+    fits (a few thousand datagrams of this size with the 4 MiB the transport asks for; its drops are
+    counted: ``kernel_drops``), then the
     transport's queue of 16 keeps the newest (``dropped_in``): sent = read + dropped by the kernel,
     read = queued + dropped by the transport."""
     port = free_port()
@@ -173,7 +175,7 @@ async def test_demo_flight_under_a_10k_frames_per_second_flood(tmp_path: Path, p
     seen: dict[str, Any] = {}
 
     async def during(daemon: OffboardDaemon, mock: MockVehicle, port: int) -> None:
-        while daemon.link.target_system is None or daemon.phase == "connect":  # noqa: ASYNC110
+        while daemon.link.target_system is None or daemon.phase is Phase.CONNECT:  # noqa: ASYNC110
             await asyncio.sleep(0)
         flood = seen["flood"] = Flooder(("127.0.0.1", daemon.link.conn.transport.local_address[1]),
                                         frames_per_burst=100, seed=1)
@@ -184,7 +186,7 @@ async def test_demo_flight_under_a_10k_frames_per_second_flood(tmp_path: Path, p
         finally:
             flood.close()
 
-    run = await run_demo("px4", during=during, record=path,
+    run = await run_demo("px4", during=during, record=path, link="udp",  # a flood on UDP
                          sets=[f"offboard.daemon.pin_vehicle_address={str(pinned).lower()}"])
     _assert_good_flight(run.metrics)
     res, flood, conn = run.result, seen["flood"], seen["conn"]
@@ -194,18 +196,22 @@ async def test_demo_flight_under_a_10k_frames_per_second_flood(tmp_path: Path, p
     assert sum(flood.sent.values()) >= 100 * round(sim_s / PERIOD_S) - 100  # ≥ 10,000 frames per second
     # Unread: what the kernel dropped (≤ 8 frames a datagram) and the last bursts, sent after the
     # daemon's last read (simulated time stops with the daemon's grants: at most 2 bursts).
-    unread = 8 * (ls["kernel_drops"] or 0) + 2 * 100
+    unread = 8 * (ls.kernel_drops or 0) + 2 * 100
     foreign = flood.sent["other_system"] + flood.sent["other_component"]
-    assert foreign - unread <= ls["other_system"] <= foreign
-    assert set(ls["filtered_by_system"]) == {1, 2, 3, 42, 200, 254}
+    assert foreign - unread <= ls.other_system <= foreign
+    assert set(ls.filtered_by_system) == {1, 2, 3, 42, 200, 254}
     if pinned:  # not one decoded: the bad CRCs too are only counted as datagrams from elsewhere
-        assert ls["other_address_chunks"] >= flood.datagrams - (ls["kernel_drops"] or 0) - 2 * 100
-        assert ls["codec_bad"] == {} and ls["other_address_vehicle_frames"] > 0
+        assert ls.other_address_chunks >= flood.datagrams - (ls.kernel_drops or 0) - 2 * 100
+        assert ls.codec_bad == {} and ls.other_address_vehicle_frames > 0
     else:
-        assert ls["codec_bad"]["bad CRC"] >= flood.sent["bad_crc"] - unread
-    assert ls["queue_peak"] <= ls["queue_max"] and ls["subscription_dropped"] == 0
-    assert ls["telemetry_non_finite"] == {} and ls["telemetry_out_of_order"] == 0
-    assert sum(1 for _, e in res.events if e.startswith("ignoring MAVLink from")) == 6
+        assert ls.codec_bad["bad CRC"] >= flood.sent["bad_crc"] - unread
+    assert ls.queue_peak <= ls.queue_max and ls.subscription_dropped == 0
+    assert ls.telemetry_non_finite == {} and ls.telemetry_out_of_order == 0
+    # Each foreign source noticed once (system 1: its other components).
+    noticed = [(n.kind, int(n.detail)) for n in res.notices if n.kind in (NoticeKind.OTHER_SYSTEM,
+                                                                          NoticeKind.OTHER_COMPONENT)]
+    assert sorted(noticed) == sorted([(NoticeKind.OTHER_COMPONENT, 1)] + [(NoticeKind.OTHER_SYSTEM, s)
+                                                                          for s in (2, 3, 42, 200, 254)])
     counts = check_recording(path, res)
     # Every chunk the daemon read is in the recording, the flood's included (some may have been
     # left in the queue when the link closed: the daemon never read those).
@@ -257,7 +263,7 @@ async def test_mock_keeps_its_telemetry_rates_with_several_clients() -> None:
             finally:
                 flooding.cancel()
 
-    run = await run_demo("px4", sets=["mission=hover-3m"], during=peers)
+    run = await run_demo("px4", sets=["mission=hover-3m"], during=peers, link="udp")  # UDP peers of the mock
     m = run.metrics
     assert m["ok"] and m["landed"] and m["disarmed"] and m["rms_position_error_m"] <= 0.03
     assert m["loop_rate_hz"] == pytest.approx(100.0, rel=0.01)

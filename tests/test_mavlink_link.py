@@ -198,3 +198,19 @@ async def test_the_reader_delivers_in_order_and_stops_at_a_raising_hook() -> Non
             a.transport.close()
             await asyncio.sleep(0.01)
             assert sub_a.closed
+
+
+async def test_udp_sockets_ask_for_a_large_receive_buffer() -> None:
+    """A SITL faster than real time bursts datagrams; the kernel's default buffer (~208 KiB) drops them."""
+    from pathlib import Path
+
+    from offboard.mavlink.transport import UDP_RCVBUF_BYTES
+
+    rmem_max = Path("/proc/sys/net/core/rmem_max")
+    cap = int(rmem_max.read_text()) if rmem_max.exists() else 0  # noqa: ASYNC240 (a tiny /proc read)
+    async with MavConnection(f"udpin:127.0.0.1:{free_port()}", 1, 1) as conn:
+        got = conn.transport.stats.rcvbuf_bytes
+        sock = conn.transport._udp.get_extra_info("socket")  # type: ignore[attr-defined]
+        assert got == sock.getsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF) > 0
+        if cap >= UDP_RCVBUF_BYTES:
+            assert got >= UDP_RCVBUF_BYTES  # Linux reports twice what it was asked for

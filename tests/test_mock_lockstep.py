@@ -125,3 +125,77 @@ async def test_clock_sleepers_wake_at_their_deadline() -> None:
         for deadline, woke in ((0.005, 0.005), (0.1, 0.1), (0.2375, 0.238)):
             await veh.clock.sleep_until(deadline)
             assert veh.sim_time_s == pytest.approx(woke, abs=1e-9)
+
+
+class _FakeVehicle:
+    """What the Lockstep drives (sitl_mock.lockstep.LockstepVehicle), recording what it is told."""
+
+    def __init__(self, dt_us: int = 1000, batch: int = 100) -> None:
+        self.t_us, self.dt_us, self.batch = 0, dt_us, batch
+        self.markers: list[int] = []
+        self.stalls = 0
+        self.lockstep: Any = None
+
+    def advance(self, limit_us: float, grant_us: int | None = None) -> None:
+        n = self.batch
+        while n and self.t_us + self.dt_us <= limit_us:
+            self.t_us += self.dt_us
+            n -= 1
+        if grant_us is not None and self.t_us + self.dt_us > grant_us and self.lockstep.marker_for != grant_us:
+            self.markers.append(self.t_us)
+            self.lockstep.marker_for = grant_us
+
+    def send_markers(self) -> None:
+        self.markers.append(self.t_us)
+
+    async def yield_to_loop(self) -> None:
+        await asyncio.sleep(0)
+
+    def forget_datagrams(self) -> None:
+        pass
+
+    def reanchor(self) -> None:
+        pass
+
+    def on_stall(self) -> None:
+        self.stalls += 1
+
+    def record(self, kind: str, detail: str) -> None:
+        pass
+
+
+async def test_the_lockstep_states() -> None:
+    """HOLDING until the first grant, RUNNING to it, PARKED at it with its marker out, DUE when a newer
+    grant comes while parked (that frame then runs from the reader, the loop's task never woken),
+    a stale grant answered at once with where the vehicle is, FREE after the timeout."""
+    from sitl_mock.config import TimeConfig
+    from sitl_mock.lockstep import Lockstep, LockstepState
+
+    veh = _FakeVehicle()
+    cfg = TimeConfig(lockstep=True, speedup=1.0, lockstep_timeout_wall_s=0.3, hold_until_first_grant=True,
+                     epoch_unix_us=0, max_batch_steps=20)
+    ls = veh.lockstep = Lockstep(cfg, veh.dt_us, veh)
+    ls.start()
+    assert ls.state is LockstepState.HOLDING and ls.holding and not ls.engaged
+    ls.on_grant_ms(4)
+    assert ls.state is LockstepState.RUNNING and ls.engaged
+    assert await ls.run_engaged() and veh.t_us == 4000 and veh.markers == [4000]
+    loop_task = asyncio.get_running_loop().create_task(ls.run_engaged())
+    await asyncio.sleep(0)
+    assert ls.state is LockstepState.PARKED
+    ls.on_grant_ms(8)
+    assert ls.state is LockstepState.DUE and ls.frame_due
+    ls.run_due_frame(0)
+    assert ls.state is LockstepState.PARKED and veh.t_us == 8000 and veh.markers == [4000, 8000]
+    assert not loop_task.done()  # the frame ran without waking the loop
+    ls.on_grant_ms(6)  # stale: answered with the current time, nothing advanced
+    assert veh.markers == [4000, 8000, 8000] and ls.state is LockstepState.PARKED and veh.t_us == 8000
+    ls.on_grant_ms(12)
+    ls.run_due_frame(3)  # more input waits: the loop is woken instead
+    assert await loop_task and veh.t_us == 8000 and ls.state is LockstepState.RUNNING
+    assert await ls.run_engaged() and veh.t_us == 12_000
+    t0 = time.monotonic()
+    while ls.engaged:  # parks, then gives up after the timeout
+        await ls.run_engaged()
+    assert ls.state is LockstepState.FREE and veh.stalls == 1 and time.monotonic() - t0 >= 0.25
+    ls.stop()

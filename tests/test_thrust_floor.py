@@ -48,9 +48,17 @@ def test_a_free_fall_demand_gets_the_floor(variant: str) -> None:
     assert out.thrust_n == pytest.approx(0.2 * cfg.model.weight_n, rel=1e-9)
 
 
+#: The link-fault seed of the flight. Over the in-process link (issue 20) the scenario's own seed (1)
+#: flies another lossy flight than over UDP, one that stays below 90° without the floor too; over fault
+#: seeds 2-17, 7 flights flip without the floor (max tilt 3.04-3.10 rad) and none with it (≤ 0.79 rad,
+#: hover RMS ≤ 10 mm). Seed 3 is the first of them.
+FAULT_SEED = 3
+
+
 def _loss_latency_on_ardupilot(tmp_path: Path, floor: float) -> dict:
     res = run_job(Job(scenario_path=str(SCENARIOS / "loss-latency.yaml"), controller=None, personality="ardupilot",
                       out_dir=str(tmp_path / f"floor-{floor}"), figures=False, save_series=False,
+                      mock_overrides={"faults": {"seed": FAULT_SEED}},
                       offboard_overrides={"controller": {"limits": {"min_thrust_of_weight": floor}}},
                       overrides_source="test"))
     return json.loads(json.dumps(res["metrics"]))

@@ -24,6 +24,19 @@ daemon:
                                  #   false for links whose address legitimately changes
   takeoff_altitude_m: 1.5        # climb vertically this much (holding x, y, yaw) before the mission
   takeoff_timeout_s: 30.0        # vehicle time; not there by then (underpowered, mis-set thrust): hand over
+  limits:                        # what a trajectory may ask for (goto, circle, waypoints, files: docs/trajectories.md),
+                                 #   checked before anything flies; PX4's parameters of the same limits and defaults
+    max_speed_xy_m_s: 5.0        # horizontal (MPC_XY_CRUISE)
+    max_speed_up_m_s: 3.0        # climb (MPC_Z_VEL_MAX_UP)
+    max_speed_down_m_s: 1.5      # descent (MPC_Z_VEL_MAX_DN)
+    max_acc_xy_m_s2: 3.0         # horizontal (MPC_ACC_HOR); also at most g tan(controller.limits.max_tilt_rad)
+    max_acc_up_m_s2: 4.0         # (MPC_ACC_UP_MAX)
+    max_acc_down_m_s2: 3.0       # (MPC_ACC_DOWN_MAX)
+    max_yaw_rate_rad_s: 0.785    # 45 deg/s (MPC_YAWRAUTO_MAX)
+    max_yaw_acc_rad_s2: 1.047    # 60 deg/s^2 (MPC_YAWRAUTO_ACC)
+  reference_stream:              # offboard run --reference URL: a planner's SET_POSITION_TARGET_LOCAL_NED (docs/reference-stream.md)
+    timeout_s: 0.5               # no target for this long (vehicle time): hold the last received position
+    extrapolate_s: 0.1           # between targets, move on with their velocity/acceleration at most this long
   geofence:                      # box in the local ENU frame (x east, y north, z up), m
     min_enu_m: [-100.0, -100.0, -2.0]
     max_enu_m: [100.0, 100.0, 50.0]

@@ -43,6 +43,32 @@ ardupilot:
                                  #   MOT_SPOOL_TIME the recorded GUIDED take-offs leave the ground 2.5-2.6 s after arming
   default_takeoff_alt_m: 2.5
   flight_sw_version: [4, 7, 0]
+  sitl:                          # ArduPilot SITL's own simulation parameters (sitl_mock/sim_params.py): what the
+                                 # harness disturbs a real SITL with, here with the same names, types and defaults
+    params:                      # libraries/SITL/SITL.cpp AP_GROUPINFO defaults
+      SIM_WIND_SPD: 0.0          # m/s
+      SIM_WIND_DIR: 180.0        # deg, where the wind comes from
+      SIM_WIND_TURB: 0.0         # m/s
+      SIM_WIND_TC: 5.0           # s (the filter's time constant is TC / 2 pi: calc_lowpass_alpha_dt(dt, 1 / TC))
+      SIM_WIND_DIR_Z: 0.0        # deg
+      SIM_WIND_T: 0              # int8, SIM::WIND_TYPE_SQRT: speed x sqrt(h / T_ALT) below T_ALT
+      SIM_WIND_T_ALT: 60.0       # m
+      SIM_WIND_T_COEF: 0.01      # (m/s)/m, for SIM_WIND_T 2
+      SIM_ENGINE_MUL: 0.0        # scale of the PWM above 1000 of the servos in SIM_ENGINE_FAIL
+      SIM_ENGINE_FAIL: 0         # int32 bitmask, bit 0 = servo 1
+      SIM_SHOVE_X: 0.0           # m/s^2 body frame
+      SIM_SHOVE_Y: 0.0
+      SIM_SHOVE_Z: 0.0
+      SIM_SHOVE_TIME: 0          # int32 ms
+    rate_hz: 1200.0              # SIM_RATE_HZ_DEFAULT (SITL.cpp): the turbulence filter's 0.98 is per step of it
+    wind_start_delay_s: 5.0      # AP_HAL_SITL/SITL_State.cpp: "give 5 seconds to calibrate airspeed sensor at 0 wind"
+    turbulence_seed: 1
+    motor:                       # SIM_Frame.h FrameModel defaults (the SITL quad's motors, SIM_Motor.cpp)
+      pwm_min: 1000.0
+      pwm_max: 2000.0
+      spin_min: 0.15
+      spin_max: 0.95
+      expo: 0.65                 # propExpo
 position_control:                # ArduCopter AC_PosControl / AC_AttitudeControl defaults flown by the mock's PX4-structured
                                  # controller (sitl_mock/position_control.py). Source: the PARM records of the real SITL's
                                  # DataFlash log (../shared/sitl/ardupilot-hil-session.BIN, ArduCopter 4.7.0-dev, copter.parm).

@@ -27,6 +27,7 @@ link:
   system_id: 1
   component_id: 1                # MAV_COMP_ID_AUTOPILOT1 (MAVSDK only discovers compid 1)
   coalesce_frames: true          # frames of one batch of steps share UDP datagrams of <= 1200 B (PX4 packs too)
+  memory: null                   # NAME: an in-process link mem:NAME (offboard/mavlink/memory.py; offboard demo, HIL)
 signing:                         # MAVLink 2 signing (offboard/mavlink/signing.py); the key never on the CLI
   key_file: null                 # file with the 32-byte key (raw or 64 hex chars), or
   key_env: null                  # NAME of an environment variable holding it as 64 hex chars

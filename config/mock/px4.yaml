@@ -45,6 +45,10 @@ px4:
     MPC_Z_V_AUTO_DN: 1.5         # m/s
   posctl_no_rc_descent_m_s: 0.5  # observed on PX4 SITL: POSCTL failsafe without RC sinks ~0.5 m/s
   flight_sw_version: [1, 16, 0]
+  sih:                           # PX4 SIH's simulation parameters (sitl_mock/sim_params.py): SIH_MASS, SIH_T_MAX,
+                                 # SIH_KDV always, at the flown airframe's values
+    wind_params: false           # SIH_WIND_N / SIH_WIND_E: PX4 since PR 26467 (2026-02); the real SITL recorded in
+                                 # ../shared/sitl (752ecd3d, between v1.16 and v1.17) has neither
 position_control:                # PX4 mc_pos_control / mc_att_control parameters (sitl_mock/position_control.py).
                                  # Source: the initial parameters of the real SITL's ULogs (../shared/sitl/px4-sih-*.ulg,
                                  # PX4 main between v1.16 and v1.17, airframe 10040, defaults), which match

@@ -108,7 +108,11 @@ def machine() -> dict[str, Any]:
 
 
 def git_commit() -> dict[str, Any] | None:
+    """The commit of the checkout this code runs from; None for an installed wheel (whose site-packages may
+    well sit inside some other repository) or without git."""
     root = Path(__file__).resolve().parents[2]
+    if not (root / "pyproject.toml").is_file():
+        return None
     try:
         commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True,
                                 timeout=10, check=True).stdout.strip()

@@ -49,8 +49,9 @@ from typing import Any
 from offboard.bench.flood import peak_rss_mib
 from offboard.clock import WallClock
 from offboard.daemon.config import load_daemon_settings
-from offboard.daemon.daemon import LoopStats, OffboardDaemon
+from offboard.daemon.daemon import OffboardDaemon
 from offboard.daemon.mission import Hover, Mission, load_mission
+from offboard.daemon.schedulers import LoopStats
 from sitl_mock.testing import free_port
 
 
@@ -133,21 +134,22 @@ async def measure(rate_hz: float = 250.0, flood_fps: float = 0.0, hold_s: float 
             flood = await _stop_flooder(flooder)
         mock.terminate()
         await asyncio.wait_for(mock.wait(), 10)
-    lp, ls = res.loop, res.link_stats
+    lp = res.loop
+    assert res.link_stats is not None
+    ls = dataclasses.asdict(res.link_stats)
     late = daemon.stats.lateness_s
     conn = daemon.link.conn
     row: dict[str, Any] = {
-        "rate_hz": rate_hz, "ok": res.ok, "reason": res.reason, "loop_rate_hz": lp["loop_rate_hz"],
-        "jitter_ms": lp["jitter_ms"], "latency_p50_ms": lp["latency_p50_ms"], "latency_p99_ms": lp["latency_p99_ms"],
-        "sample_latency_p50_ms": lp.get("sample_latency_p50_ms"),
-        "sample_latency_p99_ms": lp.get("sample_latency_p99_ms"),
-        "telemetry_steps_count": lp.get("telemetry_steps"), "timer_steps_count": lp.get("timer_steps"),
-        "step_on_telemetry": lp.get("step_on_telemetry"),
-        "lateness_p99_ms": lp.get("lateness_p99_ms"), "lateness_max_ms": lp.get("lateness_max_ms"),
-        "late_setpoints_count": lp.get("late_setpoints"), "setpoints_count": float(len(late)),
+        "rate_hz": rate_hz, "ok": res.ok, "reason": res.reason, "loop_rate_hz": lp.loop_rate_hz,
+        "jitter_ms": lp.jitter_ms, "latency_p50_ms": lp.latency_p50_ms, "latency_p99_ms": lp.latency_p99_ms,
+        "sample_latency_p50_ms": lp.sample_latency_p50_ms, "sample_latency_p99_ms": lp.sample_latency_p99_ms,
+        "telemetry_steps_count": float(lp.telemetry_steps), "timer_steps_count": float(lp.timer_steps),
+        "step_on_telemetry": lp.step_on_telemetry,
+        "lateness_p99_ms": lp.lateness_p99_ms, "lateness_max_ms": lp.lateness_max_ms,
+        "late_setpoints_count": _num(lp.late_setpoints), "setpoints_count": float(len(late)),
         # When the worst one was sent: seconds of streaming before it (setpoint index x period).
         "lateness_max_at_s": late.index(max(late)) * daemon.stats.period_s if late else None,
-        "phase_locked": lp.get("phase_locked"), "phase_shift_ms": lp.get("phase_shift_ms"),
+        "phase_locked": lp.phase_locked, "phase_shift_ms": lp.phase_shift_ms,
         "cpu_percent_of_one_core": 100.0 * cpu / wall, "wall_s": wall,
         "involuntary_context_switches_count": float(preempted), "load_avg_1min_at_end": os.getloadavg()[0],
         "datagrams_in_count": float(conn.transport.stats.chunks_in),
@@ -193,8 +195,8 @@ async def timer_baseline(rate_hz: float = 250.0, seconds: float = 10.0) -> dict[
         lateness.append(time.monotonic() - wall_next)
     s = LoopStats(lateness_s=lateness, period_s=period).summary()
     return {"rate_hz": rate_hz, "ticks_count": float(len(lateness)),
-            "lateness_p50_ms": 1e3 * statistics.median(lateness), "lateness_p99_ms": s["lateness_p99_ms"] or 0.0,
-            "lateness_max_ms": s["lateness_max_ms"] or 0.0, "late_ticks_count": s["late_setpoints"] or 0.0,
+            "lateness_p50_ms": 1e3 * statistics.median(lateness), "lateness_p99_ms": s.lateness_p99_ms or 0.0,
+            "lateness_max_ms": s.lateness_max_ms or 0.0, "late_ticks_count": float(s.late_setpoints or 0),
             "involuntary_context_switches_count": float(_preempted() - preempted0)}
 
 

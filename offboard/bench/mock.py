@@ -10,15 +10,15 @@ protocol tests) unless said otherwise. Figures, simulated seconds per wall secon
     answer each end-of-frame marker with a pre-encoded datagram (arm, OFFBOARD, then a hover
     setpoint + the next grant, like (b)'s controller). Everything the mock does per frame is timed:
     waking up for the datagram, decoding and handling it, physics, telemetry building and
-    encoding, its event-loop round trips, and its ``sendto`` calls (the datagrams go to a UDP
-    port nobody reads). Only the other side's work — a controller decoding ~4 messages per frame
-    and the kernel delivering them — is left out, because that is not the mock's.
+    encoding, its event-loop round trips, and its sends (through the in-process link of ``offboard
+    demo``, ``mem:NAME``, to an endpoint nobody reads). Only the other side's work — a controller
+    decoding ~4 messages per frame — is left out, because that is not the mock's.
 (a') the same with the shipped default estimator (``estimator.model: ekf``, the EKF-like error model
     of ``config/mock/px4.yaml``, what ``offboard demo`` and the daemon bench fly):
     ``alone_default_estimator_x_realtime``.
 (b) **closed loop over UDP** with a trivial scripted controller
     (:class:`sitl_mock.testing.LockstepController`) on the same core: what a Python client sees.
-    Also printed: the mock's own share of that run (its ``_advance`` and input ``dispatch``).
+    Also printed: the mock's own share of that run (its ``advance`` and input ``dispatch``).
 (c) **free-running**, nobody granting or listening, at an unlimited speedup.
 (d) the floor of (b)'s hand-shake: one loopback UDP round trip between two endpoints on one event
     loop that do nothing but answer, with bare asyncio protocols (``handshake_raw_us``) and through
@@ -35,12 +35,12 @@ import asyncio
 import cProfile
 import io
 import pstats
-import socket
 import time
 from typing import Any
 
 from offboard.mavlink.codec import MavCodec
 from offboard.mavlink.connection import MavConnection
+from offboard.mavlink.memory import fresh_name
 from sitl_mock.testing import GCS_COMPID, GCS_SYSID, Gcs, LockstepController, free_port, mock_config
 from sitl_mock.vehicle import MockVehicle
 
@@ -75,7 +75,7 @@ async def closed_loop(seconds: float, frame_ms: int, extra_sets: list[str]) -> t
 
 def _instrument(veh: MockVehicle) -> list[float]:
     """Accumulate the wall time spent in the mock's own work: physics + telemetry + sends
-    (``_advance``) and decoding + handling its input (its links' ``dispatch``)."""
+    (``advance``) and decoding + handling its input (its links' ``dispatch``)."""
     acc = [0.0]
 
     def timed(fn: Any) -> Any:
@@ -87,7 +87,7 @@ def _instrument(veh: MockVehicle) -> list[float]:
                 acc[0] += time.perf_counter() - t
         return wrapper
 
-    veh._advance = timed(veh._advance)  # type: ignore[method-assign]
+    veh.advance = timed(veh.advance)  # type: ignore[method-assign]
     for link in veh.links:
         link.conn.dispatch = timed(link.conn.dispatch)  # type: ignore[method-assign]
     return acc
@@ -112,19 +112,20 @@ def _grant_datagrams(frames: int, frame_ms: int) -> list[bytes]:
 
 
 async def mock_alone(seconds: float, frame_ms: int, extra_sets: list[str]) -> tuple[float, float, MockVehicle]:
-    """(a): (simulated s, wall s, the vehicle). The mock's datagrams go out on its socket as usual;
-    each end-of-frame marker is answered, on the next event-loop iteration (as a datagram arriving
-    then would be), by queueing the next pre-encoded datagram on the mock's transport, exactly
-    where a received datagram lands."""
+    """(a): (simulated s, wall s, the vehicle). The mock's link is the in-process one of ``offboard
+    demo`` (``mem:NAME``, :mod:`offboard.mavlink.memory`), its datagrams queued at an endpoint nobody
+    reads (dropped once its queue is full, as a client's socket buffer would); each end-of-frame
+    marker is answered, on the next event-loop iteration (as a datagram arriving then would be), by
+    queueing the next pre-encoded datagram on the mock's transport, exactly where a received
+    datagram lands."""
     frames = round(seconds * 1000) // frame_ms
     grants = iter(_grant_datagrams(frames, frame_ms))
-    cfg, _, p_client = mock_config("px4", [*_LOCKSTEP, *_STREAMS, *extra_sets])
+    name = fresh_name("bench")
+    cfg, _, _ = mock_config("px4", [*_LOCKSTEP, *_STREAMS, *extra_sets], udp=False, memory=name)
     done = asyncio.Event()
     loop = asyncio.get_running_loop()
-    # A bound socket that is never read: the datagrams are delivered (and dropped once its buffer is
-    # full) as to a real client, without the ICMP "port unreachable" a closed port costs per send.
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sink:
-        sink.bind(("127.0.0.1", p_client))
+    async with MavConnection(f"mem:{name}", GCS_SYSID, GCS_COMPID) as sink:
+        sink.transport.set_reader(None)  # never read
         async with MockVehicle(cfg) as veh:
             link = veh.links[0]
             transport: Any = link.conn.transport

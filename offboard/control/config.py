@@ -1,6 +1,6 @@
 """Typed controller configuration. Values live in ``config/controllers/*.yaml``, not here.
 
-Resolution order (see :func:`offboard.scenario.controller_layers`): ``defaults.yaml`` → the
+Resolution order (see :func:`offboard.controller_files.controller_layers`): ``defaults.yaml`` → the
 variant's file (``robust.yaml``, ``paper.yaml``, ``sbc.yaml``, ``pid.yaml``) → the scenario or
 mission file → ``--set`` overrides.
 """

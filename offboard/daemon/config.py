@@ -9,8 +9,9 @@ from typing import Any, Literal
 
 from offboard.conf import CONFIG_DIR, ConfigError, Layers, bounds, build, read_yaml
 from offboard.control.config import ControllerConfig
+from offboard.controller_files import controller_layers
 from offboard.mavlink.signing import SigningConfig
-from offboard.scenario import controller_layers
+from offboard.trajectory.limits import MotionLimits
 from offboard.vehicle import vehicle_file
 
 Vec3 = tuple[float, float, float]
@@ -29,6 +30,20 @@ class Geofence:
 
     def contains(self, p: Vec3) -> bool:
         return all(lo <= x <= hi for lo, x, hi in zip(self.min_enu_m, p, self.max_enu_m))
+
+
+@dataclass(frozen=True)
+class ReferenceStreamConfig:
+    """``offboard run --reference URL`` (offboard/daemon/reference_stream.py)."""
+
+    #: No target accepted for this long (vehicle time): the stream is held at its last received position.
+    timeout_s: float = field(default=0.5, metadata=bounds(gt=0))
+    #: Between targets the reference moves on with their velocity and acceleration for at most this long.
+    extrapolate_s: float = field(default=0.1, metadata=bounds(ge=0))
+
+    def __post_init__(self) -> None:
+        if self.extrapolate_s > self.timeout_s:
+            raise ValueError("reference_stream: extrapolate_s must not exceed timeout_s")
 
 
 @dataclass(frozen=True)
@@ -63,6 +78,11 @@ class DaemonConfig:
     #: 1/cos tilt (ATC_ANGLE_BOOST, on by default): the vehicle then delivers the thrust the law asked for.
     #: Off where a configuration does not name it (recordings of before replay as they flew).
     ardupilot_angle_boost: bool = False
+    #: What trajectories may ask for (speeds, accelerations, yaw rate: docs/trajectories.md); None only in a
+    #: recording from before the block (its missions had no trajectory to plan).
+    limits: MotionLimits | None = None
+    #: A live reference stream's timing (``offboard run --reference``).
+    reference_stream: ReferenceStreamConfig = field(default_factory=ReferenceStreamConfig)
 
 
 @dataclass(frozen=True)

@@ -192,6 +192,10 @@ class VehicleLink:
         raise CommandTimeout(f"PARAM_SET {name}: no PARAM_VALUE echo")
 
     async def param_get(self, name: str, timeout_s: float = 1.0, retries: int = 3) -> float:
+        return (await self.param_read(name, timeout_s, retries))[0]
+
+    async def param_read(self, name: str, timeout_s: float = 1.0, retries: int = 3) -> tuple[float, int]:
+        """PARAM_REQUEST_READ by name: (value, MAV_PARAM_TYPE) from the PARAM_VALUE; CommandTimeout if none."""
         def is_value(m: Any) -> bool:
             return m.get_srcSystem() == self.target_system and _param_id(m.param_id) == name
 
@@ -201,7 +205,7 @@ class VehicleLink:
                                                                        self.target_component, name.encode(), -1))
                 with contextlib.suppress(TimeoutError):
                     m = await self.next_on_clock(values, timeout_s)
-                    return _decode_param(m.param_value, m.param_type, self.autopilot_field)
+                    return _decode_param(m.param_value, m.param_type, self.autopilot_field), int(m.param_type)
         raise CommandTimeout(f"PARAM_REQUEST_READ {name}: no PARAM_VALUE")
 
 

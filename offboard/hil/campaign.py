@@ -52,6 +52,7 @@ from typing import Any
 import numpy as np
 
 from offboard.conf import CONFIG_DIR, ConfigError, read_yaml
+from offboard.controller_files import VARIANTS
 from offboard.hil.runner import Job
 from offboard.hil.scenario import (
     Criterion,
@@ -68,7 +69,6 @@ from offboard.hil.scenario import (
     read_header,
     with_criteria,
 )
-from offboard.scenario import VARIANTS
 
 CAMPAIGN_DIR = CONFIG_DIR / "scenarios" / "campaigns"
 SPEC_KEYS = ("name", "description", "scenario", "controller", "personality", "runs", "seed", "min_success_rate",

@@ -1,5 +1,6 @@
 """``offboard hil run SCENARIO_OR_DIR... [--target mock|URL] [--target-kind mock|sitl|vehicle]
-[--controller NAME]... [--out DIR] [--jobs N]``, ``offboard hil judge FLIGHT.mcap SCENARIO [--target-kind K]
+[--controller NAME]... [--out DIR] [--jobs N] [--journal-dir DIR]``, ``offboard hil restore --target URL``,
+``offboard hil judge FLIGHT.mcap SCENARIO [--target-kind K]
 [--mission M] [--out DIR]`` and ``offboard hil campaign SPEC.yaml [--out DIR] [--jobs N]
 [--scheduler tcp://HOST:PORT] [--runs N] [--seed S] [--rerun SEED]``.
 
@@ -28,7 +29,7 @@ from pathlib import Path
 from typing import Any
 
 from offboard.conf import ConfigError
-from offboard.scenario import VARIANTS
+from offboard.controller_files import VARIANTS
 
 
 def status_text(r: dict[str, Any]) -> tuple[str, str]:
@@ -45,6 +46,8 @@ def status_text(r: dict[str, Any]) -> tuple[str, str]:
     return status, ""
 
 
+JOURNAL_HELP = ("where a URL target's injection journal lives (the parameters changed and not yet put back); "
+                "default $OFFBOARD_INJECT_JOURNAL_DIR, else ~/.cache/offboard/inject")
 TARGET_KIND_HELP = ("criteria of this target kind (scenario files' targets): mock | sitl | vehicle; default mock "
                     "for the mock, sitl for a URL")
 
@@ -72,7 +75,15 @@ def add_parser(sub: Any) -> None:
                    help="mock: ask the daemon to stop (hand over to hold) at this simulated time; the flight then "
                         "fails its criteria instead of running forever (default 300)")
     r.add_argument("--no-record", action="store_true", help="skip the per-flight MCAP recording (flight.mcap)")
+    r.add_argument("--journal-dir", metavar="DIR", help=JOURNAL_HELP)
     r.set_defaults(func=cmd_run)
+    rs = hsub.add_parser("restore", help="put back the simulation parameters a run left changed on a URL target "
+                                         "(its injection journal; hil run does it before flying too)")
+    rs.add_argument("--target", required=True, metavar="URL", help="the target the run flew (udpin:…, tcp:…)")
+    rs.add_argument("--journal-dir", metavar="DIR", help=JOURNAL_HELP)
+    rs.add_argument("--connect-timeout", type=float, default=10.0, metavar="S",
+                    help="give up when no autopilot answers within S seconds (default 10)")
+    rs.set_defaults(func=cmd_restore)
     j = hsub.add_parser("judge", help="judge a recorded flight (flight.mcap of offboard run / hil run / demo) "
                                       "against a scenario's criteria, offline")
     j.add_argument("flight", metavar="FLIGHT.mcap", help="the daemon's recording of the flight")
@@ -156,7 +167,8 @@ def cmd_run(args: argparse.Namespace) -> int:
             folder = out / "flights" / flight_folder_name(sc.stem, c, label)
             jobs.append(Job(str(sc.path), c, args.personality, str(folder), figures=not args.no_plots,
                             target=args.target, target_kind=kind, connect_timeout_s=args.connect_timeout,
-                            timeout_s=args.timeout, max_sim_time_s=args.max_sim_time, record=not args.no_record))
+                            timeout_s=args.timeout, max_sim_time_s=args.max_sim_time, record=not args.no_record,
+                            inject_journal_dir=args.journal_dir))
     n_jobs = 1 if args.target != "mock" else args.jobs  # one real vehicle flies one flight at a time
     print(f"hil: {len(jobs)} flight(s): {len(scenarios)} scenario(s) × {len(controllers)} controller(s), "
           f"target {args.target} (kind {kind}), {n_jobs} job(s) → {out}/", file=sys.stderr, flush=True)
@@ -185,6 +197,28 @@ def cmd_run(args: argparse.Namespace) -> int:
     print(f"hil: {n['passed']}/{n['flown']} passed{na}; wrote {out}/results.json, junit.xml, report.md",
           file=sys.stderr)
     return 0 if n["passed"] == n["flown"] else 1
+
+
+def cmd_restore(args: argparse.Namespace) -> int:
+    """``offboard hil restore --target URL``: 0 nothing left changed (or all put back), 1 something could not be
+    put back or the target did not answer, 2 bad input."""
+    import asyncio
+
+    from offboard.daemon.link import NoVehicle
+    from offboard.hil.inject import InjectError, Journal, journal_path_for, restore_target
+    from offboard.mavlink.url import parse_url
+
+    parse_url(args.target)
+    journal = Journal(journal_path_for(args.target, Path(args.journal_dir) if args.journal_dir else None), args.target)
+    try:
+        failed = asyncio.run(restore_target(args.target, journal, args.connect_timeout, print))
+    except (NoVehicle, OSError, ConnectionError, InjectError) as exc:
+        print(f"offboard: error: {args.target}: {exc}", file=sys.stderr)
+        return 1
+    if failed:
+        print(f"offboard: error: not put back: {', '.join(failed)} (still in {journal.path})", file=sys.stderr)
+        return 1
+    return 0
 
 
 def cmd_judge(args: argparse.Namespace) -> int:

@@ -4,7 +4,7 @@ The daemon's recording (``offboard run``, ``offboard hil run``, ``offboard demo`
 flight: the vehicle's state as assembled (``/vehicle/state``), the law's outputs and the mission's
 reference at every step (``/control/signals``), every frame in (``/mavlink/in``), the events (mode
 changes, the mission runner's segment log, the law's stop reason, the hand-over) and the configuration.
-:func:`read_flight` rebuilds from it the :class:`~offboard.daemon.daemon.DaemonResult` a live flight would
+:func:`read_flight` rebuilds from it the :class:`~offboard.daemon.outcome.DaemonResult` a live flight would
 have returned, and :func:`judge_recording` measures it with the same code as a live URL flight
 (:func:`offboard.hil.runner.flight_metrics_of`) and checks the scenario's criteria for the target kind
 and the autopilot recorded. Not in a recording: the daemon's wall-clock times (latency, loop jitter) —
@@ -30,8 +30,8 @@ import numpy as np
 
 from offboard.conf import ConfigError, build
 from offboard.daemon.config import DaemonSettings
-from offboard.daemon.daemon import DaemonResult, FlightRecord, stop_ok
 from offboard.daemon.mission import Mission, load_mission, mission_from_json
+from offboard.daemon.outcome import DaemonResult, FlightRecord, HandOver, LoopSummary, Stop, StopCause, parse_stop
 from offboard.daemon.state import StateAssembler
 from offboard.hil.scenario import find_scenarios, for_target, load_scenario, not_applicable
 from offboard.mavlink.codec import MavCodec
@@ -40,6 +40,8 @@ from offboard.recording.series import recording_series
 
 _CONNECTED = re.compile(r"connected to system (\d+) \((\w+)\), mode (\S+)")
 _MODE = re.compile(r"mode (\S+)( \(armed\))?$")
+_HANDOVER = re.compile(r"hand-over to (\S+) (confirmed|NOT confirmed)")
+_FALLBACK = re.compile(r"\S+ not confirmed; asking for \S+")
 #: Wall-clock metrics: the recording keeps the vehicle's clock only.
 WALL_CLOCK_METRICS: dict[str, str] = {
     k: "needs the daemon's wall-clock times, which a recording does not keep"
@@ -123,13 +125,21 @@ def read_flight(path: str | Path) -> RecordedFlight:
             mission_log.append((t, text))
     autopilot, target, modes = None, None, []
     reason, error, offboard_start = None, None, None
+    stopped_at: float | None = None
+    handover, fell_back = HandOver(), False
     for t, text in events:
         if (c := _CONNECTED.match(text)) and autopilot is None:
             target, autopilot, modes = int(c.group(1)), c.group(2), [c.group(3)]
         elif (md := _MODE.match(text)) and (not modes or modes[-1] != md.group(1)):
             modes.append(md.group(1))
         elif text.startswith("law stopped: ") and reason is None:
-            reason = text[len("law stopped: "):]
+            reason, stopped_at = text[len("law stopped: "):], t
+        elif h := _HANDOVER.fullmatch(text):
+            handover = HandOver(h.group(1), h.group(2) == "confirmed", fell_back)
+        elif _FALLBACK.fullmatch(text):
+            fell_back = True
+        elif text in ("landed and disarmed", "landing timed out"):
+            handover = dataclasses.replace(handover, disarmed=text == "landed and disarmed")
         elif text.startswith("error: ") and error is None:
             error = text[len("error: "):]
         elif text == "offboard control started":
@@ -140,12 +150,14 @@ def read_flight(path: str | Path) -> RecordedFlight:
     ticks = [m.data["t_s"] for m in rec.messages(("/daemon/tick",))
              if m.data.get("phase") == "flying" and isinstance(m.data.get("t_s"), int | float)]
     span = (ticks[-1] - ticks[0]) if len(ticks) > 1 else 0.0
-    loop = {"ticks": float(len(ticks)), "loop_rate_hz": (len(ticks) - 1) / span if span > 0 else None}
-    final_reason = error if error is not None else (reason or "recording ended")
+    loop = LoopSummary(ticks=len(ticks), loop_rate_hz=(len(ticks) - 1) / span if span > 0 else None)
+    # The law's stop; an error without one (it ended the flight before the law flew); else it never ended.
+    stop_text = reason if reason is not None else error
+    stop = parse_stop(stop_text) if stop_text is not None else Stop(StopCause.RECORDING_ENDED)
     result = DaemonResult(
-        autopilot=autopilot, reason=final_reason, ok=error is None and reason is not None and stop_ok(reason),
-        modes=modes, events=events, offboard_start_s=offboard_start, landed=landed, disarmed=disarmed, loop=loop,
-        record=FlightRecord({k: list(v) for k, v in series.items()}), link_stats={})
+        autopilot=autopilot, stop=stop, handover=handover, modes=modes, events=events,
+        offboard_start_s=offboard_start, landed=landed, disarmed=disarmed, loop=loop,
+        record=FlightRecord({k: list(v) for k, v in series.items()}), stopped_at_s=stopped_at, target_system=target)
     mock_cfg = None
     if "mock_config" in meta:
         try:
@@ -181,7 +193,7 @@ def judge_recording(path: str | Path, scenario: str, kind: str | None = None,
     for target *kind* (default: ``mock`` for a recording of the bundled mock, the recording's ``target_kind``,
     else ``sitl``)."""
     from offboard.demo import true_disturbance
-    from offboard.hil.runner import _plain, flight_metrics_of, judge
+    from offboard.hil.runner import _plain, flight_metrics_of, inject_record_of, judge
 
     p = Path(path)
     (sc_path,) = find_scenarios([scenario])
@@ -215,7 +227,8 @@ def judge_recording(path: str | Path, scenario: str, kind: str | None = None,
         t = np.asarray(flight.result.record.rows["t_s"], dtype=float)
         d_true = true_disturbance(models, t)
         payload_times = [float(e["t_s"]) for e in cfg.get("payload") or []]
-    m = flight_metrics_of(sc, flight.settings, flight.result, flight.mission_log, None, d_true, payload_times)
+    m = flight_metrics_of(sc, flight.settings, flight.result, flight.mission_log, None, d_true, payload_times,
+                          injection=inject_record_of(flight.result.events, sc))
     if is_mock:  # the mock boots with the flight: its clock at the last event is the flight's simulated time
         m["sim_time_s"] = max((t for t, _ in flight.result.events), default=None)
         m["unavailable"].pop("sim_time_s", None)

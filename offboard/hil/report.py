@@ -130,7 +130,8 @@ def write_report(results: list[dict[str, Any]], out: Path, meta: dict[str, Any],
     lines.append("## Scenario × controller")
     lines.append("")
     lines.append("RMS hover error of the worst hover segment (last 10 s of each hold); "
-                 "figure-eight: RMS tracking error against r(t) after half a lap.")
+                 "figure-eight: RMS tracking error against r(t) after half a lap; a planned trajectory (goto, "
+                 "circle, waypoints, file): over the whole segment.")
     lines.append("")
     lines.append("| scenario | " + " | ".join(controllers) + " |")
     lines.append("|---|" + "---|" * len(controllers))
@@ -162,6 +163,24 @@ def write_report(results: list[dict[str, Any]], out: Path, meta: dict[str, Any],
         m = r.get("metrics") or {}
         lines.append(f"| {r.get('scenario')} | {r.get('controller')} | {_status(r)} | "
                      + " | ".join(_cell(m, key, sc, d) for _, key, sc, d in COLUMNS) + " |")
+    disturbed = [r for r in results if (r.get("metrics") or {}).get("inject_t_s") is not None]
+    if disturbed:
+        lines += ["", "## Disturbances (through the simulator's parameters)", "",
+                  "From the injection time t: the peak error in the 10 s after it, when; back into the settle band "
+                  "(s after t); RMS and mean offset over t + 10..20 s; body-rate effort over t..t + 20 s.", "",
+                  "| scenario | controller | autopilot | disturbance | peak [mm] | at [s] | recovery [s] | "
+                  "steady RMS [mm] | offset [mm] | rate effort [rad/s] | restored |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|"]
+        for r in disturbed:
+            m = r["metrics"]
+            inj = m.get("injection") or {}
+            lines.append(f"| {r.get('scenario')} | {r.get('controller')} | {r.get('autopilot')} | "
+                         f"{inj.get('description', '')} | {_num(m.get('inject_peak_error_m'), 1e3, 1)} | "
+                         f"{_num(m.get('inject_peak_time_s'), 1, 2)} | {_num(m.get('inject_recovery_time_s'), 1, 2)} | "
+                         f"{_num(m.get('inject_steady_rms_m'), 1e3, 1)} | "
+                         f"{_num(m.get('inject_steady_offset_m'), 1e3, 1)} | "
+                         f"{_num(m.get('inject_rate_effort_rms_rad_s'), 1, 3)} | "
+                         f"{'yes' if m.get('inject_restored') else '**NO**'} |")
     lines += ["", "## Flights", ""]
     for r in results:
         rel = Path(r["flight_dir"]).relative_to(out) if Path(r["flight_dir"]).is_relative_to(out) else r["flight_dir"]
@@ -191,6 +210,8 @@ def write_report(results: list[dict[str, Any]], out: Path, meta: dict[str, Any],
             lines.append("")
         for c in r.get("checks", []):
             lines.append(f"- {'✔' if c['passed'] else '✘'} `{c['message']}` — {c['why']}")
+        for text in (m.get("injection") or {}).get("log", []):
+            lines.append(f"- {text}")
         by_why: dict[str, list[str]] = {}
         for key, why in (m.get("unavailable") or {}).items():
             by_why.setdefault(why, []).append(f"`{key}`")

@@ -24,9 +24,11 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import dataclasses
 import json
 import math
 import re
+import sys
 import time
 import traceback
 from collections.abc import Callable
@@ -39,8 +41,9 @@ from typing import Any
 import numpy as np
 
 from offboard.conf import ConfigError
-from offboard.daemon.daemon import DaemonResult
 from offboard.daemon.mission import Figure8, Hover, Mission, mission_to_json
+from offboard.daemon.outcome import DaemonResult, StopCause
+from offboard.hil.inject import STARTED, InjectError, InjectRecord, NotApplicable
 from offboard.hil.scenario import (
     MOCK_ONLY_METRICS,
     MOCK_SETUP_KEYS,
@@ -53,9 +56,11 @@ from offboard.hil.scenario import (
     with_criteria,
 )
 from offboard.metrics import (
+    DISTURBANCE_RESPONSE_KEYS,
     EVENT_RESPONSE_KEYS,
     SETTLE_TOL_M,
     disturbance_estimate_metrics,
+    disturbance_response_metrics,
     effort_metrics,
     event_response_metrics,
     hover_segment_metrics,
@@ -98,6 +103,8 @@ class Job:
     criteria_overrides: dict[str, Any] | None = None
     drop_criteria: tuple[str, ...] = ()
     criteria_source: str = "overrides"
+    #: Where a URL target's injection journal lives (None: offboard.hil.inject.default_journal_dir()).
+    inject_journal_dir: str | None = None
 
 
 _SEG = re.compile(r"segment (\d+) (?:\((\w+)\) )?(started|reached|done)")
@@ -125,6 +132,10 @@ def _worst(values: list[Any], none_wins: bool = True) -> Any:
     return max(vals) if vals else None
 
 
+#: Segment kinds judged by the tracking metrics (the figure-eight and every planned trajectory).
+TRACKED_KINDS = ("figure8", "goto", "circle", "waypoints", "trajectory")
+
+
 def hil_metrics(base: dict[str, Any], result: DaemonResult, mission: Mission, mission_log: list[tuple[float, str]],
                 max_rates: tuple[float, float, float], has_observer: bool, failsafes: list[str],
                 settle_tol_m: float = SETTLE_TOL_M) -> dict[str, Any]:
@@ -133,8 +144,8 @@ def hil_metrics(base: dict[str, Any], result: DaemonResult, mission: Mission, mi
     m = dict(base)
     series = {k: np.asarray(v, dtype=float) for k, v in result.record.rows.items()}
     m.update(mode_metrics(result.modes, result.events, failsafes))
-    m["loop_jitter_ms"] = result.loop.get("jitter_ms")
-    m["mission_complete"] = result.reason == "mission complete"
+    m["loop_jitter_ms"] = result.loop.jitter_ms
+    m["mission_complete"] = result.stop.cause is StopCause.MISSION_COMPLETE and result.handover.confirmed
     segments: list[dict[str, Any]] = []
     mission_window: tuple[float, float] | None = None
     if series and "flying" in series and (series["flying"] > 0.5).any():
@@ -147,9 +158,11 @@ def hil_metrics(base: dict[str, Any], result: DaemonResult, mission: Mission, mi
             t0, t1, reached, done = times[i]
             if isinstance(seg, Hover):
                 sm = hover_segment_metrics(series, seg.target_enu_m, seg.yaw_rad, t0, t1, reached, settle_tol_m)
-            else:
-                assert isinstance(seg, Figure8)
+            elif isinstance(seg, Figure8):
                 sm = tracking_segment_metrics(series, t0, t1, steady_after_s=seg.period_s / 2)  # half a lap
+                sm["kind"] = seg.kind
+            else:  # a planned trajectory starts at rest where the last one ended: no entry transient
+                sm = tracking_segment_metrics(series, t0, t1)
                 sm["kind"] = seg.kind
             sm["completed"] = done
             e = effort_metrics(series, max_rates, (t0, t1))
@@ -171,7 +184,7 @@ def hil_metrics(base: dict[str, Any], result: DaemonResult, mission: Mission, mi
     m["segments"] = segments
     m["segments_completed"] = sum(1 for s in segments if s.get("completed"))
     hovers = [s for s in segments if s.get("kind") == "hover" and s.get("flown")]
-    tracks = [s for s in segments if s.get("kind") == "figure8" and s.get("flown")]
+    tracks = [s for s in segments if s.get("kind") in TRACKED_KINDS and s.get("flown")]
     m["settle_tol_m"] = settle_tol_m
     m["hover_rms_error_worst_m"] = _worst([s["rms_position_error_m"] for s in hovers])
     m["hover_settle_worst_s"] = _worst([s["settle_time_s"] for s in hovers])
@@ -204,11 +217,40 @@ def _offboard_layers(sc: HilScenario, job: Job) -> list[tuple[dict[str, Any], st
     return layers
 
 
-async def _fly_mock(sc: HilScenario, job: Job, personality: str) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
-    """One flight against the in-process mock in lockstep; *sc* resolved for the job's kind and *personality*."""
-    from offboard.demo import first_hover_metrics, fly_mock
+#: Wall-clock limit of the parameter probe and of the restore after a flight, on the mock, s.
+MOCK_LINK_TIMEOUT_S = 10.0
 
-    async def limit_sim_time(daemon: Any, mock: Any, port: int) -> None:
+
+async def _prepare_mock(personality: str, mock_layers: list[tuple[dict[str, Any], str]], spec: Any,
+                        journal: Any, replay: list[tuple[str, float]] | None = None) -> Any:
+    """:func:`offboard.hil.inject.prepare` against a mock configured as the flight's (its own instance,
+    free-running on a free port): the flight's mock is then asked exactly what a SITL would be."""
+    from offboard.hil.inject import prepare
+    from sitl_mock.config import load_mock_config
+    from sitl_mock.testing import free_port
+    from sitl_mock.vehicle import MockVehicle
+
+    port = free_port()
+    own = {"link": {"udp_listen": f"127.0.0.1:{port}", "udp_send": None, "tcp": None},
+           "time": {"lockstep": False, "hold_until_first_grant": False, "speedup": 50.0}}
+    cfg = load_mock_config(personality, overrides=[*mock_layers, (own, "offboard hil run: the parameter probe")])
+    async with MockVehicle(cfg):
+        return await prepare(f"udpout:127.0.0.1:{port}", spec, journal, MOCK_LINK_TIMEOUT_S, replay=replay)
+
+
+async def fly_mock_scenario(sc: HilScenario, job: Job, personality: str,
+                            watch: Callable[[Any, Any, Any], Any] | None = None,
+                            replay: list[tuple[str, float]] | None = None) -> tuple[Any, Any]:
+    """The daemon flies *sc* against the in-process mock in lockstep (:func:`offboard.demo.fly_mock`), with
+    the scenario's disturbance injected over MAVLink beside it and put back after it: (the DemoRun, the
+    :class:`~offboard.hil.inject.Injector` or None). :class:`~offboard.hil.inject.NotApplicable` when the
+    disturbance cannot be made on this mock. *watch*(daemon, mock, injector), if given, runs beside the
+    flight too (tests: interrupt it at the injection); *replay*: set exactly these (name, value) instead of
+    the scenario's mapping (another flight's recorded sets: ``offboard fidelity``)."""
+    from offboard.demo import fly_mock
+    from offboard.hil.inject import Injector, Journal, restore_after
+
+    async def limit_sim_time(daemon: Any, mock: Any, port: int | None) -> None:
         await mock.clock.sleep_until(job.max_sim_time_s)
         daemon.event(f"hil: simulated-time limit {job.max_sim_time_s:g} s reached; stopping")
         daemon.stop_request.set()
@@ -221,10 +263,36 @@ async def _fly_mock(sc: HilScenario, job: Job, personality: str) -> tuple[dict[s
     mock_layers = [(mock, sc.path)]
     if job.mock_overrides:
         mock_layers.append((job.mock_overrides, job.overrides_source))
+    injector: Injector | None = None
+    journal = Journal(Path(job.out_dir) / "inject-journal.json", "mock")
+    if sc.inject is not None:
+        injector = Injector(sc.inject, await _prepare_mock(personality, mock_layers, sc.inject, journal, replay),
+                            journal)
+
+    async def during(daemon: Any, mock: Any, port: int | None) -> None:
+        await asyncio.gather(limit_sim_time(daemon, mock, port), *([injector.run(daemon)] if injector else []),
+                             *([watch(daemon, mock, injector)] if watch is not None else []))
+
+    async def after(daemon: Any, mock: Any, port: int | None) -> None:
+        await restore_after(injector, journal, f"udpout:127.0.0.1:{port}", MOCK_LINK_TIMEOUT_S)
+
     run = await fly_mock(personality, sc.mission, mock_overrides=mock_layers,
                          offboard_overrides=_offboard_layers(sc, job), name=sc.name,
-                         during=limit_sim_time, command="offboard hil run",
-                         record=Path(job.out_dir) / "flight.mcap" if job.record else None)
+                         during=during, command="offboard hil run",
+                         record=Path(job.out_dir) / "flight.mcap" if job.record else None,
+                         # a disturbed flight's parameters are put back over a fresh connection to the mock,
+                         # as to a SITL: that needs the mock's UDP port
+                         link="udp" if injector is not None else None,
+                         after=after if injector is not None else None)
+    return run, injector
+
+
+async def _fly_mock(sc: HilScenario, job: Job, personality: str) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    """One flight against the in-process mock in lockstep (:func:`fly_mock_scenario`) and its metrics; *sc*
+    resolved for the job's kind and *personality*."""
+    from offboard.demo import first_hover_metrics
+
+    run, injector = await fly_mock_scenario(sc, job, personality)
     failsafes = [f"{e.t_s:.3f} {e.detail}" for e in run.mock.events_of("failsafe")]
     series = {k: np.asarray(v, dtype=float) for k, v in run.result.record.rows.items()}
     base = dict(run.metrics)
@@ -234,6 +302,9 @@ async def _fly_mock(sc: HilScenario, job: Job, personality: str) -> tuple[dict[s
     m = hil_metrics(base, run.result, sc.mission, run.mission_log, _max_rates(run.settings),
                     _has_observer(run.settings), failsafes, sc.settle_tol_m)
     m.update(payload_response(m, series, [e.t_s for e in run.mock.events_of("payload")]))
+    m.update(inject_response(m, series, sc, injector.record if injector else None, _max_rates(run.settings)))
+    if injector is not None:
+        m["injection"] = dataclasses.asdict(injector.record)
     m["autopilot"] = personality
     m["unavailable"] = {}
     return m, series
@@ -250,6 +321,44 @@ def payload_response(m: dict[str, Any], series: dict[str, np.ndarray], event_tim
             r = event_response_metrics(series, t_e, seg["t_end_s"], tol_m=0.02)
             return {"payload_" + k: v for k, v in r.items()}
     return {f"payload_{k}": None for k in EVENT_RESPONSE_KEYS}
+
+
+def inject_response(m: dict[str, Any], series: dict[str, np.ndarray], sc: HilScenario, record: InjectRecord | None,
+                    max_rates: tuple[float, float, float] | None) -> dict[str, Any]:
+    """The ``inject_*`` metrics: whether the disturbance was confirmed and put back, whether the target was
+    clean before it, and the response (:func:`offboard.metrics.disturbance_response_metrics` from the
+    injection time to the end of its hold segment, recovery into the target kind's settle band); all None
+    without an ``inject`` section (metrics keep one set of keys)."""
+    out: dict[str, Any] = {"inject_t_s": None, "inject_confirmed": None, "inject_restored": None,
+                           "inject_clean_start": None, **{f"inject_{k}": None for k in DISTURBANCE_RESPONSE_KEYS}}
+    spec = sc.inject
+    if spec is None or record is None:
+        return out
+    out.update(inject_t_s=record.t_inject_s, inject_confirmed=record.confirmed, inject_restored=record.restored,
+               inject_clean_start=not record.preexisting)
+    segs = m.get("segments", [])
+    seg = segs[spec.at.segment] if spec.at.segment < len(segs) else {}
+    if record.t_inject_s is not None and seg.get("flown") and series:
+        r = disturbance_response_metrics(series, record.t_inject_s, seg["t_end_s"], sc.settle_tol_m,
+                                         spec.peak_window_s, spec.steady_window_s, max_rates)
+        out.update({f"inject_{k}": v for k, v in r.items()})
+    return out
+
+
+def inject_record_of(events: list[tuple[float, str]], sc: HilScenario) -> InjectRecord | None:
+    """The injection of a recorded flight, from its ``inject`` events (``offboard hil judge``): the injection
+    time, whether it was confirmed, put back in flight, and clean before; None without any."""
+    texts = [(t, e) for t, e in events if e.startswith("inject: ")]
+    if sc.inject is None or not texts:
+        return None
+    started = next((t for t, e in texts if e.startswith(STARTED)), None)
+    back = next((t for t, e in texts if e.startswith("inject: every parameter back")), None)
+    what = next((e[len(STARTED) + 2:] for _, e in texts if e.startswith(STARTED)), sc.inject.disturbance.kind)
+    return InjectRecord(description=what, plan=[], notes=[],
+                        preexisting=[e for _, e in texts if e.startswith("inject: before the flight")],
+                        t_inject_s=started, confirmed=started is not None, restored=back is not None,
+                        restored_how="in flight" if back is not None else None, t_restore_s=back,
+                        log=[e for _, e in texts])
 
 
 #: What a STATUSTEXT says when the autopilot takes a failsafe action (PX4: "Failsafe activated …",
@@ -273,7 +382,8 @@ def statustext_failsafes(events: list[tuple[float, str]]) -> list[str]:
 
 def flight_metrics_of(sc: HilScenario, settings: Any, result: DaemonResult, mission_log: list[tuple[float, str]],
                       wall_time_s: float | None, d_true: dict[str, np.ndarray] | None = None,
-                      payload_times_s: list[float] | None = None) -> dict[str, Any]:
+                      payload_times_s: list[float] | None = None,
+                      injection: InjectRecord | None = None) -> dict[str, Any]:
     """The metrics of a flight the daemon flew against a URL target (or recorded: ``offboard hil judge``), from
     what it knows: its commands and the vehicle's reported state (*result*). *sc* is resolved for the flight's
     kind and autopilot (its settle band). The metrics that need the mock's truth (*d_true*, the disturbance
@@ -289,8 +399,8 @@ def flight_metrics_of(sc: HilScenario, settings: Any, result: DaemonResult, miss
         "scenario": sc.name, "personality": result.autopilot, "autopilot": result.autopilot,
         "variant": settings.controller.variant, "ok": result.ok, "reason": result.reason,
         # on a real link the wall clock paces the loop: its rate is the wall rate
-        "loop_rate_hz": result.loop.get("loop_rate_hz"), "loop_rate_wall_hz": result.loop.get("loop_rate_hz"),
-        "latency_p50_ms": result.loop.get("latency_p50_ms"), "latency_p99_ms": result.loop.get("latency_p99_ms"),
+        "loop_rate_hz": result.loop.loop_rate_hz, "loop_rate_wall_hz": result.loop.loop_rate_hz,
+        "latency_p50_ms": result.loop.latency_p50_ms, "latency_p99_ms": result.loop.latency_p99_ms,
         "mode_changes": result.modes, "landed": result.landed, "disarmed": result.disarmed,
         "sim_time_s": None, "wall_time_s": wall_time_s,
         "events": [f"{t:.3f} {e}" for t, e in result.events]}
@@ -302,6 +412,9 @@ def flight_metrics_of(sc: HilScenario, settings: Any, result: DaemonResult, miss
                                                  "start (see flying_time_s)"}
     if payload_times_s is not None:
         m.update(payload_response(m, series, payload_times_s))
+    m.update(inject_response(m, series, sc, injection, _max_rates(settings)))
+    if injection is not None:
+        m["injection"] = dataclasses.asdict(injection)
     for key, why in MOCK_ONLY_METRICS.items():
         if (key.startswith("payload_") and payload_times_s is None) or (not key.startswith("payload_")
                                                                          and d_true is None):
@@ -311,13 +424,30 @@ def flight_metrics_of(sc: HilScenario, settings: Any, result: DaemonResult, miss
     return m
 
 
-async def _fly_url(job: Job, sc: HilScenario) -> tuple[Any, DaemonResult, list[tuple[float, str]], float]:
-    """One flight against the URL target in real time: (settings, result, mission log, wall time)."""
+async def _fly_url(job: Job, sc: HilScenario) -> tuple[Any, DaemonResult, list[tuple[float, str]], float,
+                                                      InjectRecord | None]:
+    """One flight against the URL target in real time: (settings, result, mission log, wall time, the
+    injection's record). A scenario with ``inject`` first asks the target for its parameters
+    (:class:`~offboard.hil.inject.NotApplicable` when it has not got them) and puts back, before flying, what a
+    previous run left changed; after the flight, however it ended, whatever is still changed."""
     from offboard.daemon.config import load_daemon_settings
     from offboard.daemon.daemon import OffboardDaemon
+    from offboard.daemon.link import NoVehicle
+    from offboard.hil.inject import Injector, Journal, journal_path_for, prepare, restore_after
     from offboard.mavlink.url import parse_url
 
     parse_url(job.target)
+    injector: Injector | None = None
+    journal: Journal | None = None
+    if sc.inject is not None:
+        jdir = Path(job.inject_journal_dir) if job.inject_journal_dir else None
+        journal = Journal(journal_path_for(job.target, jdir), job.target)
+        try:
+            prepared = await prepare(job.target, sc.inject, journal, job.connect_timeout_s,
+                                     note=lambda text: print(f"hil: {sc.name}: {text}", file=sys.stderr, flush=True))
+        except (NoVehicle, ConnectionError, OSError) as exc:
+            raise TargetUnreachable(f"{job.target}: {exc}") from None
+        injector = Injector(sc.inject, prepared, journal)
     layers = [*_offboard_layers(sc, job),
               ({"daemon": {"connect_timeout_s": job.connect_timeout_s}}, "--connect-timeout")]
     settings = load_daemon_settings(overrides=layers)
@@ -333,26 +463,41 @@ async def _fly_url(job: Job, sc: HilScenario) -> tuple[Any, DaemonResult, list[t
                                                               "mission": sc.mission.name,
                                                               "mission_json": mission_to_json(sc.mission)}))
         daemon = OffboardDaemon(settings, sc.mission, job.target, lockstep=False, recorder=recorder)
-        result, wall = await _fly_url_daemon(job, daemon)
-        return settings, result, list(daemon.runner.log), wall
+        try:
+            result, wall = await _fly_url_daemon(job, daemon, injector.run if injector is not None else None)
+        finally:
+            if injector is not None and journal is not None:
+                await restore_after(injector, journal, job.target, job.connect_timeout_s)
+        return settings, result, list(daemon.runner.log), wall, injector.record if injector else None
 
 
-async def _fly_url_daemon(job: Job, daemon: Any) -> tuple[DaemonResult, float]:
+async def _fly_url_daemon(job: Job, daemon: Any,
+                          beside: Callable[[Any], Any] | None = None) -> tuple[DaemonResult, float]:
+    """Run *daemon*'s flight (and *beside*(daemon) next to it, cancelled when the flight ends); the daemon's
+    task has ended, and its link closed, whenever this returns or raises."""
     from offboard.daemon.link import NoVehicle
 
     wall0 = time.monotonic()
+    task = asyncio.get_running_loop().create_task(daemon.run())
+    side = asyncio.get_running_loop().create_task(beside(daemon)) if beside is not None else None
     try:
-        async with asyncio.timeout(job.connect_timeout_s + 5.0):  # opening the link must not hang either
-            task = asyncio.get_running_loop().create_task(daemon.run())
-            while daemon.phase == "connect" and not task.done():  # noqa: ASYNC110 - no event for the first heartbeat
-                await asyncio.sleep(0.05)
-    except TimeoutError:
-        task.cancel()
-        raise TargetUnreachable(f"{job.target}: no answer within {job.connect_timeout_s:g} s") from None
-    try:
-        result = await task
-    except (NoVehicle, ConnectionError, OSError) as exc:
-        raise TargetUnreachable(f"{job.target}: {exc}") from None
+        try:
+            async with asyncio.timeout(job.connect_timeout_s + 5.0):  # opening the link must not hang either
+                while daemon.phase == "connect" and not task.done():  # noqa: ASYNC110 - no event for the first heartbeat
+                    await asyncio.sleep(0.05)
+        except TimeoutError:
+            raise TargetUnreachable(f"{job.target}: no answer within {job.connect_timeout_s:g} s") from None
+        try:
+            result = await task
+        except (NoVehicle, ConnectionError, OSError) as exc:
+            raise TargetUnreachable(f"{job.target}: {exc}") from None
+    finally:
+        for t in (side, task):
+            if t is not None and not t.done():
+                t.cancel()
+            if t is not None:
+                with contextlib.suppress(asyncio.CancelledError, Exception):
+                    await t
     return result, time.monotonic() - wall0
 
 
@@ -436,15 +581,23 @@ def run_job(job: Job) -> dict[str, Any]:
             check_configuration(sc, personality, job.controller)
             metrics, series = asyncio.run(_limited(_fly_mock(sc, job, personality), job.timeout_s))
         else:
-            settings, result, log, wall = asyncio.run(_limited(_fly_url(job, sc0), job.timeout_s))
+            settings, result, log, wall, injection = asyncio.run(_limited(_fly_url(job, sc0), job.timeout_s))
             res.update(personality=result.autopilot, autopilot=result.autopilot)
             out = _relabel(out, result.autopilot, res)
             sc = _judged(for_target(sc0, job.target_kind, result.autopilot), job)
-            metrics = flight_metrics_of(sc, settings, result, log, wall)
+            metrics = flight_metrics_of(sc, settings, result, log, wall, injection=injection)
             series = {k: np.asarray(v, dtype=float) for k, v in result.record.rows.items()}
+    except NotApplicable as exc:  # the target has not got the parameters its disturbance needs
+        res.update(status="not_applicable", reason=str(exc), checks=[], failures=[], metrics={},
+                   wall_time_s=time.monotonic() - wall0)
+        if exc.autopilot is not None:
+            res.update(personality=exc.autopilot, autopilot=exc.autopilot)
+            if job.target != "mock":
+                _relabel(out, exc.autopilot, res)
+        return write(res)
     except TargetUnreachable:
         raise
-    except (ConfigError, ValueError, RuntimeError, OSError) as exc:
+    except (ConfigError, ValueError, RuntimeError, OSError, InjectError) as exc:
         res.update(status="error", error=f"{type(exc).__name__}: {exc}", failures=[], checks=[], metrics={},
                    wall_time_s=time.monotonic() - wall0, traceback=traceback.format_exc(limit=6))
         return write(res)

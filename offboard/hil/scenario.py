@@ -11,6 +11,11 @@ A scenario is a mapping with these keys (any other key is an error naming the ke
   the harness's;
 * ``offboard``: overrides of the daemon's settings (``config/daemon/defaults.yaml``: ``daemon.*``,
   ``controller.*`` — the controller variant, its gains, ``controller.model.*`` …);
+* ``inject``: a disturbance made through the target's own simulation parameters (ArduPilot SITL's
+  SIM_*, PX4 SIH's SIH_*), at a moment of the mission, on the mock and on a real SITL alike
+  (:mod:`offboard.hil.disturbance`; its metrics are ``inject_*``). Such a scenario is flown on kinds
+  ``mock`` and ``sitl``, where the target has the parameters (else not applicable, with the reason found
+  when it was asked), never on ``vehicle``;
 * ``criteria``: ``METRIC: {max: X, why: "…"}`` — each criterion has a ``why`` and one or more of
   ``max``, ``min`` (numbers; a list metric is judged by its largest / smallest element), ``equals``
   (a value), ``contains`` (a substring), ``one_of`` (a list of values). METRIC is a key of the flight's
@@ -50,12 +55,13 @@ from pathlib import Path
 from typing import Any
 
 from offboard.conf import CONFIG_DIR, ConfigError, Layers, build, read_yaml
-from offboard.daemon.mission import Mission, load_mission
-from offboard.metrics import EVENT_RESPONSE_KEYS, SETTLE_TOL_M
+from offboard.daemon.mission import Mission, check_mission, load_mission, resolve_files
+from offboard.hil.disturbance import InjectSpec, load_inject
+from offboard.metrics import DISTURBANCE_RESPONSE_KEYS, EVENT_RESPONSE_KEYS, SETTLE_TOL_M
 
 HIL_DIR = CONFIG_DIR / "scenarios" / "hil"
 TARGET_KINDS_FILE = CONFIG_DIR / "scenarios" / "target-kinds.yaml"
-TOP_KEYS = ("name", "description", "personality", "mission", "mock", "offboard", "criteria", "targets")
+TOP_KEYS = ("name", "description", "personality", "mission", "mock", "offboard", "inject", "criteria", "targets")
 #: Target kinds: ``mock`` the bundled mock (lockstep, its truth known), ``sitl`` a simulator behind a URL,
 #: ``vehicle`` a real vehicle behind a URL.
 TARGET_KINDS = ("mock", "sitl", "vehicle")
@@ -88,6 +94,9 @@ METRICS: tuple[str, ...] = (
     "rate_saturation_fraction", "mission_rate_effort_rms_rad_s", "mission_rate_saturation_fraction",
     # the worst hover hold's steady offset and its wander about it
     "hover_offset_worst_m", "hover_rms_about_mean_worst_m",
+    # a disturbance injected through the target's simulation parameters (inject:; None without one)
+    "inject_t_s", "inject_confirmed", "inject_restored", "inject_clean_start",
+    *(f"inject_{k}" for k in DISTURBANCE_RESPONSE_KEYS),
 )
 #: Metrics that need the mock's truth, with the reason they are unavailable on a URL target.
 MOCK_ONLY_METRICS: dict[str, str] = {
@@ -102,7 +111,8 @@ SEGMENT_METRICS: tuple[str, ...] = (
     "rms_position_error_m", "max_position_error_last_10s_m", "final_position_error_m", "final_yaw_error_rad",
     "rms_tracking_error_m", "max_tracking_error_m", "max_speed_m_s", "steady_after_s", "rms_tracking_error_steady_m",
     "max_tracking_error_steady_m", "settle_tol_m", "mean_offset_m", "rms_about_mean_m", "rate_effort_rms_rad_s",
-    "rate_saturation_fraction",
+    "rate_saturation_fraction", "reference_max_speed_xy_m_s", "reference_max_speed_z_m_s",
+    "reference_max_acc_xy_m_s2", "reference_max_acc_z_m_s2", "rms_yaw_tracking_error_rad",
 )
 
 
@@ -211,6 +221,8 @@ class HilScenario:
     #: The criteria: as loaded, those for every target kind; after :func:`for_target`, the resolved ones.
     criteria: tuple[Criterion, ...] = ()
     targets: dict[str, TargetSpec] = field(default_factory=dict)
+    #: A disturbance made through the target's own simulation parameters (:mod:`offboard.hil.disturbance`).
+    inject: InjectSpec | None = None
     #: Set by :func:`for_target`: what the criteria were resolved for, and the settle band (m) with its why.
     target_kind: str | None = None
     autopilot: str | None = None
@@ -287,7 +299,7 @@ def _mission(path: Path, raw: Any) -> tuple[Mission, str]:
             raise _err(path, "mission", str(exc)) from None
     if isinstance(raw, dict):
         layers = Layers().add(raw, str(path), ("mission",))
-        return build(Mission, raw, layers, "mission"), "inline"
+        return resolve_files(build(Mission, raw, layers, "mission"), path.parent), "inline"
     raise _err(path, "mission", f"expected a config/missions name or an inline mission mapping, got {raw!r}")
 
 
@@ -333,9 +345,10 @@ def load_scenario(path: str | Path, validate: bool = True) -> HilScenario:
     if not isinstance(crit, dict) or not crit:
         raise _err(p, "criteria", "expected a non-empty mapping METRIC: {max: ..., why: ...}")
     criteria = tuple(_criterion(p, str(k), v, mission) for k, v in crit.items())
+    inject = load_inject(p, data["inject"], len(mission.segments)) if "inject" in data else None
     sc = HilScenario(name=name, path=str(p), mission=mission, mission_ref=ref, description=description,
                      personality=personality, mock=sections["mock"], offboard=sections["offboard"],
-                     criteria=criteria, targets=_targets(p, data.get("targets"), mission))
+                     criteria=criteria, targets=_targets(p, data.get("targets"), mission), inject=inject)
     _check_targets(sc)
     if validate:
         check_configuration(sc)
@@ -411,6 +424,9 @@ def not_applicable(sc: HilScenario, kind: str) -> str | None:
     spec = sc.targets.get(kind)
     if spec is not None and spec.not_applicable:
         return spec.not_applicable
+    if sc.inject is not None and kind == "vehicle":
+        return ("its disturbance is made through a simulator's own parameters (inject:), and a real vehicle is "
+                "never written to")
     injected = sorted(k for k in sc.mock if k not in MOCK_SETUP_KEYS)
     if kind != "mock" and injected:
         return (f"needs the mock's injection ({', '.join(injected)}), which a {kind} target "
@@ -540,6 +556,7 @@ def check_configuration(sc: HilScenario, personality: str | None = None, control
         make_controller(settings.controller, output="rates")
     except ValueError as exc:
         raise ConfigError(f"{sc.path}: offboard.controller: {exc}") from None
+    check_mission(sc.mission, settings, f"{sc.path}: mission")
 
 
 def offboard_layers(sc: HilScenario, controller: str | None) -> list[tuple[dict[str, Any], str]]:

@@ -1,4 +1,5 @@
-"""asyncio transports for MAVLink: UDP (in/out, with fixed remotes), TCP (client/server), serial.
+"""asyncio transports for MAVLink: UDP (in/out, with fixed remotes), TCP (client/server), serial;
+in-process links (``mem:NAME``) are :mod:`offboard.mavlink.memory`.
 
 Every transport delivers *chunks* — a UDP datagram or a piece of a byte stream — to its reader
 (:meth:`Transport.set_reader`: a callback that drains a bounded queue; :meth:`Transport.recv_nowait`
@@ -30,6 +31,8 @@ from dataclasses import dataclass
 from offboard.mavlink.url import Endpoint, UrlError
 
 DEFAULT_QUEUE_CHUNKS = 4096
+#: The receive buffer a UDP socket asks the kernel for, bytes (see :meth:`UdpTransport.open`).
+UDP_RCVBUF_BYTES = 4 << 20
 
 
 @dataclass
@@ -43,6 +46,8 @@ class TransportStats:
     no_peer: int = 0
     #: Longest the receive queue has been, chunks (at most the transport's ``queue_max``).
     queue_peak: int = 0
+    #: The UDP socket's receive buffer as the kernel set it, bytes (0: not a UDP socket).
+    rcvbuf_bytes: int = 0
 
 
 @dataclass(frozen=True, slots=True)
@@ -184,6 +189,16 @@ class UdpTransport(Transport):
                 raise UrlError(f"{ep}: not a UDP endpoint")
         except OSError as exc:
             raise ConnectionError(f"{ep}: cannot open UDP socket: {exc.strerror or exc}") from None
+        sock = self._udp.get_extra_info("socket")
+        if sock is not None:
+            # A SITL faster than real time sends telemetry in bursts of many datagrams, and asyncio reads
+            # one per event-loop iteration: the kernel's default buffer (212 992 B, a few hundred small
+            # datagrams) drops them after tens of ms of a busy loop. Ask for more (Linux caps it at
+            # net.core.rmem_max and doubles it for its bookkeeping); what was granted is in the stats.
+            with contextlib.suppress(OSError):
+                sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, UDP_RCVBUF_BYTES)
+            with contextlib.suppress(OSError):
+                self.stats.rcvbuf_bytes = int(sock.getsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF))
 
     @property
     def local_address(self) -> tuple:
@@ -414,6 +429,10 @@ class SerialTransport(Transport):
 
 
 def make_transport(endpoint: Endpoint, **kwargs: object) -> Transport:
+    if endpoint.scheme == "mem":
+        from offboard.mavlink.memory import MemoryTransport
+
+        return MemoryTransport(endpoint, **kwargs)  # type: ignore[arg-type]
     if endpoint.scheme in ("udpin", "udpout"):
         return UdpTransport(endpoint, **kwargs)  # type: ignore[arg-type]
     if endpoint.scheme in ("tcp", "tcpin"):

@@ -5,6 +5,8 @@
 ``tcp:HOST:PORT``     connect to a TCP server (ArduPilot SITL serves 5760)
 ``tcpin:HOST:PORT``   serve TCP (the mock's ArduPilot-style link)
 ``serial:DEVICE:BAUD`` a serial port (e.g. ``serial:/dev/ttyACM0:921600``)
+``mem:NAME``          an in-process link: every endpoint opened on NAME in this process gets the
+                      datagrams the others send (:mod:`offboard.mavlink.memory`; the in-process mock)
 
 ``udpin://0.0.0.0:14540`` (MAVSDK's spelling) is accepted too. A bare ``HOST:PORT`` is refused:
 pymavlink silently guesses UDP for it, and guessing the direction of a link is how setpoints get
@@ -17,8 +19,8 @@ import ipaddress
 from dataclasses import dataclass
 from typing import Literal
 
-Scheme = Literal["udpin", "udpout", "tcp", "tcpin", "serial"]
-SCHEMES: tuple[Scheme, ...] = ("udpin", "udpout", "tcp", "tcpin", "serial")
+Scheme = Literal["udpin", "udpout", "tcp", "tcpin", "serial", "mem"]
+SCHEMES: tuple[Scheme, ...] = ("udpin", "udpout", "tcp", "tcpin", "serial", "mem")
 _ALIASES = {"udp": None, "tcpout": "tcp", "serial": "serial"}
 
 
@@ -37,6 +39,8 @@ class Endpoint:
     def __str__(self) -> str:
         if self.scheme == "serial":
             return f"serial:{self.device}:{self.baud}"
+        if self.scheme == "mem":
+            return f"mem:{self.device}"
         host = f"[{self.host}]" if ":" in self.host else self.host
         return f"{self.scheme}:{host}:{self.port}"
 
@@ -82,6 +86,10 @@ def parse_url(url: str) -> Endpoint:
         if scheme.replace(".", "").isdigit() or scheme == "localhost":
             raise UrlError(f"{url!r}: a bare HOST:PORT is ambiguous; write udpin:{text} or udpout:{text}")
         raise UrlError(f"{url!r}: unknown scheme {scheme!r}; expected one of {', '.join(SCHEMES)}")
+    if scheme == "mem":
+        if not rest or not all(c.isalnum() or c in "-_." for c in rest):
+            raise UrlError(f"{url!r}: expected mem:NAME with NAME of letters, digits, '-', '_' or '.'")
+        return Endpoint("mem", device=rest)
     if scheme == "serial":
         device, sep2, baud = rest.rpartition(":")
         if not sep2 or not device:

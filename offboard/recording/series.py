@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from offboard.recording.reader import McapRecording
-from offboard.simulate import CH
+from offboard.recording.schemas import CHANNELS as CH
 
 NAN = math.nan
 

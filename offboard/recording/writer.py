@@ -283,16 +283,17 @@ class Recorder:
 
     # -- channels ---------------------------------------------------------------------------------
     def inbound_frame(self, t_rx_s: float, data: bytes, datagram: bool, *, ignored: str | None = None,
-                      t_mono_s: float | None = None) -> None:
+                      t_mono_s: float | None = None, topic: str = "/mavlink/in") -> None:
         """A received chunk exactly as read (a datagram, or any piece of a byte stream); *ignored*:
-        why it was not decoded; *t_mono_s*: its wall-clock receive time (a real link)."""
+        why it was not decoded; *t_mono_s*: its wall-clock receive time (a real link); *topic*:
+        ``/mavlink/in`` for the vehicle's link, ``/reference/in`` for a live reference stream's."""
         msg: dict[str, Any] = {"t_rx_s": t_rx_s, "datagram": bool(datagram), "len": len(data),
                                "data": base64.b64encode(data).decode("ascii")}
         if ignored is not None:
             msg["ignored"] = ignored
         if t_mono_s is not None:
             msg["t_mono_s"] = t_mono_s
-        self._write("/mavlink/in", S.MAVLINK_IN, t_rx_s, msg)
+        self._write(topic, S.MAVLINK_IN, t_rx_s, msg)
 
     def outbound_frame(self, t_s: float, data: bytes) -> None:
         self._write("/mavlink/out", S.MAVLINK_OUT, t_s,
