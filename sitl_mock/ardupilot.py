@@ -22,6 +22,9 @@ the behaviour of a real ArduCopter 4.7.0-dev SITL (``/work/shared/spec/autopilot
   flown by the internal altitude controller) unless GUID_OPTIONS bit 3 (8) makes it thrust;
 * GUID_TIMEOUT (min 0.1 s) after the last attitude target: level at the current yaw, zero rates,
   climb rate 0 (hold altitude), back to climb-rate semantics — staying in GUIDED, no failsafe;
+* from the ground an attitude target's thrust acts only after ARMING_DELAY_SEC (``arming_delay_s``) and
+  MOT_SPOOL_TIME, for a positive thrust; EXTENDED_SYS_STATE leaves ON_GROUND once that spool-up is done
+  (``land_complete`` cleared), before the vehicle moves;
 * NAV_TAKEOFF works in GUIDED only, armed; the climb starts ``takeoff_spool_s`` after the ACK and a
   setpoint cancels it; LAND descends at LAND_SPEED and disarms on touchdown; DISARM_DELAY disarms a
   vehicle that sits armed on the ground.
@@ -164,13 +167,21 @@ class ArduPilot(Autopilot):
         return mav.heartbeat_encode(mavlink.MAV_TYPE_QUADROTOR, self.AUTOPILOT, base, MODES[self.mode], status, 3)
 
     def landed_state(self) -> int:
-        if self.phys.landed:
+        """GCS_MAVLINK_Copter ``landed_state``: ON_GROUND while ``land_complete`` — which GUIDED's
+        ``angle_control_run`` clears once the motors reach full range for a positive thrust, still on the
+        ground (real SITL: EXTENDED_SYS_STATE IN_AIR 2.51 s after the arm, as the spool-up ends)."""
+        if self.phys.landed and not self._spooled_for_takeoff():
             return mavlink.MAV_LANDED_STATE_ON_GROUND
         if self.mode == "LAND":
             return mavlink.MAV_LANDED_STATE_LANDING
         if self.mode in _GUIDED and self.guided_sub == "takeoff":
             return mavlink.MAV_LANDED_STATE_TAKEOFF
         return mavlink.MAV_LANDED_STATE_IN_AIR
+
+    def _spooled_for_takeoff(self) -> bool:
+        """Armed in GUIDED with a positive attitude-target thrust and the spool-up done (see :meth:`_fly_angle`)."""
+        return (self.armed and self.mode in _GUIDED and self.guided_sub == "angle" and self._angle_value > 0.0
+                and self._spool >= 1.0)
 
     def sensor_health(self) -> int:
         health = tm.SENSORS_PRESENT & ~tm.SENSOR_GPS

@@ -38,6 +38,7 @@ async def test_px4_full_flight() -> None:
     _assert_good_flight(m)
     # After "Disarmed by landing" PX4 returns to the mode the user last chose (OFFBOARD), as the real SITL.
     assert m["mode_changes"] == ["AUTO.LOITER", "OFFBOARD", "AUTO.LAND", "OFFBOARD"]
+    assert run.result.motors_ready is None  # PX4's motors answer from the arm: the law does not wait for them
     # The response may overshoot the 30° command by a little, never by much.
     assert m["max_tilt_rad"] <= TILT_LIMIT + math.radians(3)
 

@@ -55,18 +55,28 @@ def test_a_free_fall_demand_gets_the_floor(variant: str) -> None:
 FAULT_SEED = 3
 
 
-def _loss_latency_on_ardupilot(tmp_path: Path, floor: float) -> dict:
+def _loss_latency_on_ardupilot(tmp_path: Path, floor: float, waits_for_motors: bool) -> dict:
     res = run_job(Job(scenario_path=str(SCENARIOS / "loss-latency.yaml"), controller=None, personality="ardupilot",
-                      out_dir=str(tmp_path / f"floor-{floor}"), figures=False, save_series=False,
+                      out_dir=str(tmp_path / f"floor-{floor}-{waits_for_motors}"), figures=False, save_series=False,
                       mock_overrides={"faults": {"seed": FAULT_SEED}},
-                      offboard_overrides={"controller": {"limits": {"min_thrust_of_weight": floor}}},
+                      offboard_overrides={"controller": {"limits": {"min_thrust_of_weight": floor}},
+                                          "daemon": {"takeoff_waits_for_motors": waits_for_motors}},
                       overrides_source="test"))
     return json.loads(json.dumps(res["metrics"]))
 
 
 def test_no_flip_after_the_spool_under_latency_with_the_floor(tmp_path: Path) -> None:
-    with_floor = _loss_latency_on_ardupilot(tmp_path, 0.2)
-    without = _loss_latency_on_ardupilot(tmp_path, 0.0)
+    # The flight that showed the need: a take-off that does not wait for the motors (what the law did before
+    # daemon.takeoff_waits_for_motors), whose wound-up climb-out the law then cut to zero thrust.
+    with_floor = _loss_latency_on_ardupilot(tmp_path, 0.2, waits_for_motors=False)
+    without = _loss_latency_on_ardupilot(tmp_path, 0.0, waits_for_motors=False)
     assert with_floor["max_tilt_rad"] < math.pi / 2          # never past 90°
     assert without["max_tilt_rad"] > math.pi / 2             # what the floor prevents
     assert with_floor["rms_position_error_m"] <= 0.03         # and the hover still meets the scenario
+
+
+def test_a_take_off_that_waits_for_the_motors_does_not_flip_even_without_the_floor(tmp_path: Path) -> None:
+    # The cause removed (tests/test_takeoff_motors.py): no wind-up on the ground, no fast climb-out to cut.
+    flight = _loss_latency_on_ardupilot(tmp_path, 0.0, waits_for_motors=True)
+    assert flight["max_tilt_rad"] < math.pi / 2
+    assert flight["rms_position_error_m"] <= 0.03

@@ -24,6 +24,11 @@ daemon:
                                  #   false for links whose address legitimately changes
   takeoff_altitude_m: 1.5        # climb vertically this much (holding x, y, yaw) before the mission
   takeoff_timeout_s: 30.0        # vehicle time; not there by then (underpowered, mis-set thrust): hand over
+  takeoff_waits_for_motors: true # ArduPilot from the ground: the law starts when the motors can fly (arming delay +
+                                 #   MOT_SPOOL_TIME, or the vehicle reports it left the ground), not at the arm (docs/daemon.md)
+  ardupilot_arming_delay_s: 2.0  # ArduCopter's ARMING_DELAY_SEC (config.h: a build constant, not a parameter)
+  ardupilot_spool_time_s: 0.5    # MOT_SPOOL_TIME when it cannot be read (ArduCopter's default)
+  takeoff_spool_thrust_of_weight: 0.2  # thrust (x m g) streamed meanwhile: > 0, or ArduCopter never spools up
   limits:                        # what a trajectory may ask for (goto, circle, waypoints, files: docs/trajectories.md),
                                  #   checked before anything flies; PX4's parameters of the same limits and defaults
     max_speed_xy_m_s: 5.0        # horizontal (MPC_XY_CRUISE)

@@ -83,6 +83,17 @@ class DaemonConfig:
     limits: MotionLimits | None = None
     #: A live reference stream's timing (``offboard run --reference``).
     reference_stream: ReferenceStreamConfig = field(default_factory=ReferenceStreamConfig)
+    #: ArduPilot, from the ground: the law starts once the motors can fly (offboard/daemon/spool.py), not at
+    #: the arm — ArduCopter keeps them idle for its arming delay and MOT_SPOOL_TIME. Off where a configuration
+    #: does not name it (recordings of before replay as they flew).
+    takeoff_waits_for_motors: bool = False
+    #: ArduCopter's ARMING_DELAY_SEC (ArduCopter/config.h: a build constant, not a parameter), s.
+    ardupilot_arming_delay_s: float = field(default=2.0, metadata=bounds(ge=0))
+    #: MOT_SPOOL_TIME when the parameter cannot be read (ArduCopter's default), s.
+    ardupilot_spool_time_s: float = field(default=0.5, metadata=bounds(ge=0))
+    #: Thrust streamed while the motors spool, as a fraction of m g: positive (ArduCopter spools up only for
+    #: a positive thrust), below 1 (the vehicle must not leave the ground before the law flies it).
+    takeoff_spool_thrust_of_weight: float = field(default=0.2, metadata=bounds(gt=0, lt=1))
 
 
 @dataclass(frozen=True)

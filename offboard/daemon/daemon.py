@@ -84,8 +84,12 @@ class OffboardDaemon:
                 raise ValueError("OffboardDaemon: give a mission or the legs to fly")
             first: list[Leg] = [TakeoffLeg(cfg.takeoff_altitude_m, cfg.takeoff_timeout_s)] if takeoff else []
             legs = [*first, SourceLeg(self.runner)]
+        # The law waits for the motors (offboard/daemon/spool.py); another output stage flies no thrust of its own.
+        spool = (self.output.spool_setpoint(cfg.takeoff_spool_thrust_of_weight)
+                 if cfg.takeoff_waits_for_motors and isinstance(self.output, LawOutput) else None)
         self.supervisor = FlightSupervisor(cfg, self.assembler, self.output, legs, after_last_leg=after_last_leg,
-                                           land_at_end=mission.land_at_end if mission is not None else True)
+                                           land_at_end=mission.land_at_end if mission is not None else True,
+                                           spool_setpoint=spool)
         self.recorder = recorder
         self.stats = LoopStats()
         self.scheduler = make_scheduler(lockstep=lockstep, step_on_telemetry=cfg.step_on_telemetry,
@@ -189,7 +193,8 @@ class OffboardDaemon:
         self.diagnostics.note_drops(self.link)
         self.diagnostics.note_clock(self.assembler)
         if self.recorder is not None:
-            self.recorder.tick(t_s, self.assembler.state_time_s, sup.phase, target_system=self.link.target_system,
+            self.recorder.tick(t_s, self.assembler.state_time_s, sup.phase, reset=sup.law_reset,
+                               target_system=self.link.target_system,
                                trigger=trigger, t_mono_s=None if self.lockstep else time.monotonic())
         if self.stop_request.is_set():
             sup.request(Stop(StopCause.SIGNAL))
@@ -373,4 +378,5 @@ class OffboardDaemon:
             loop=self.scheduler.summary(), record=sup.record, link_stats=counters, stopped_at_s=sup.stopped_at_s,
             phases=sup.phases, target_system=self.link.target_system, clock_jumps=self.diagnostics.clock_jumps,
             notices=self.diagnostics.notices,
-            guid_options=self.sequencer.guid_options if self.sequencer is not None else None)
+            guid_options=self.sequencer.guid_options if self.sequencer is not None else None,
+            motors_ready=sup.motors_ready)

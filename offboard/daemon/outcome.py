@@ -18,7 +18,10 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass, field
 from enum import StrEnum
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from offboard.daemon.spool import MotorsReady
 
 
 class Phase(StrEnum):
@@ -297,6 +300,8 @@ class DaemonResult:
     notices: list[LinkNotice] = field(default_factory=list)
     #: ArduPilot: GUID_OPTIONS as read back after setting bit 3.
     guid_options: int | None = None
+    #: How the law waited for the motors before it flew (offboard/daemon/spool.py); None: it did not wait.
+    motors_ready: MotorsReady | None = None
 
     @property
     def ok(self) -> bool:

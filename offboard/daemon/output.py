@@ -15,6 +15,7 @@ from typing import Any, Protocol
 
 from offboard.control import make_controller, make_velocity_filter
 from offboard.control.config import ControllerConfig
+from offboard.control.thrust_model import ThrustModel
 from offboard.control.types import ControlOutput, Reference, Vec3, VehicleState
 from offboard.control.velocity_filter import VelocityConsistencyFilter
 from offboard.daemon.autopilot import AutopilotKind
@@ -92,6 +93,13 @@ class LawOutput:
         self.max_rates: Vec3 = (lim.max_roll_rate_rad_s, lim.max_pitch_rate_rad_s, lim.max_yaw_rate_rad_s)
         self._ardupilot_angle_boost = ardupilot_angle_boost
         self.undo_angle_boost = False
+        self._thrust_model = ThrustModel.from_vehicle(cfg.thrust_model, cfg.model)
+        self._weight_n = cfg.model.weight_n
+
+    def spool_setpoint(self, thrust_of_weight: float) -> Setpoint:
+        """What to stream while the motors spool (offboard/daemon/spool.py): *thrust_of_weight* × m g by the
+        law's thrust model, level (zero body rates)."""
+        return RateSetpoint(self._thrust_model.normalize(thrust_of_weight * self._weight_n), (0.0, 0.0, 0.0))
 
     def configure(self, kind: AutopilotKind) -> None:
         self.undo_angle_boost = kind == "ardupilot" and self._ardupilot_angle_boost

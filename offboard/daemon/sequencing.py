@@ -5,7 +5,9 @@ streams idle setpoints all along): SET_MESSAGE_INTERVAL for ATTITUDE and LOCAL_P
 rate and EXTENDED_SYS_STATE at 5 Hz; a complete estimate; ``stream_preroll_s`` of vehicle time; then
 **PX4**: DO_SET_MODE OFFBOARD, arm; **ArduPilot**: GUID_OPTIONS bit 3 (thrust as thrust) set and read
 back, GUIDED, arm — retried while it refuses, for ``arm_timeout_s``. Each mode change is confirmed in the
-HEARTBEAT (the state assembler takes the change asked for from one HEARTBEAT).
+HEARTBEAT (the state assembler takes the change asked for from one HEARTBEAT). With
+``takeoff_waits_for_motors`` on ArduPilot it also reads MOT_SPOOL_TIME and notes the arm's time: the
+supervisor's :class:`~offboard.daemon.spool.MotorPlan`.
 
 **The hand-over** (:meth:`AutopilotSequencer.hand_over`): the plan's mode (PX4's land by
 MAV_CMD_NAV_LAND, every other by DO_SET_MODE, 3 tries), the fallback (Land) if it is not confirmed; after
@@ -28,6 +30,7 @@ from offboard.daemon.autopilot import MODES, AutopilotKind, set_mode_params
 from offboard.daemon.config import DaemonConfig
 from offboard.daemon.link import CommandTimeout, VehicleLink
 from offboard.daemon.outcome import HandOver, Phase, Stop, StopCause
+from offboard.daemon.spool import MotorPlan
 from offboard.daemon.state import StateAssembler
 from offboard.daemon.supervisor import FlightSupervisor, HandoverPlan
 
@@ -142,6 +145,8 @@ class AutopilotSequencer:
         self.vehicle_clock = vehicle_clock
         #: ArduPilot: GUID_OPTIONS as read back once bit 3 was set.
         self.guid_options: int | None = None
+        #: Vehicle time of the arm's first COMMAND_ACK ACCEPTED.
+        self.armed_at_s: float | None = None
 
     @property
     def kind(self) -> AutopilotKind:
@@ -201,6 +206,8 @@ class AutopilotSequencer:
             except CommandTimeout as exc:  # a lossy link: keep trying until arm_timeout_s
                 self.event(str(exc))
                 result = -1
+            if result == ACCEPTED and self.armed_at_s is None:
+                self.armed_at_s = self.sup.vehicle_time_s  # the ACK comes once the vehicle armed
             if result == ACCEPTED and await self.await_mode(self.vehicle.mode, armed=True):
                 self.event("armed")
                 return
@@ -227,6 +234,18 @@ class AutopilotSequencer:
                 raise DaemonError(Stop(StopCause.GUID_OPTIONS_REJECTED, f"{got:g}"))
             return got
 
+    async def spool_time(self) -> tuple[float, bool]:
+        """ArduPilot's MOT_SPOOL_TIME, s, and whether it was read (else ``ardupilot_spool_time_s``)."""
+        try:
+            value = await self.link.param_get("MOT_SPOOL_TIME")
+        except CommandTimeout as exc:
+            self.event(f"{exc}: MOT_SPOOL_TIME taken as {self.cfg.ardupilot_spool_time_s:g} s")
+            return self.cfg.ardupilot_spool_time_s, False
+        if not math.isfinite(value) or value < 0:
+            self.event(f"MOT_SPOOL_TIME read as {value}: taken as {self.cfg.ardupilot_spool_time_s:g} s")
+            return self.cfg.ardupilot_spool_time_s, False
+        return value, True
+
     async def enter_offboard(self) -> None:
         """Bring the vehicle into offboard control (runs beside the loop, which is streaming); the
         supervisor's phases follow (``preroll``, ``arming``, ``flying``)."""
@@ -243,9 +262,14 @@ class AutopilotSequencer:
             got = await self.set_guid_options()
             self.guid_options = int(got)
             self.event(f"GUID_OPTIONS = {int(got)}")
+        spool: tuple[float, bool] | None = None
+        if self.kind == "ardupilot" and sup.spool_setpoint is not None:  # the law waits for the motors
+            spool = await self.spool_time()
         if not await self.set_mode(modes.offboard):
             raise DaemonError(Stop(StopCause.MODE_REFUSED, modes.offboard))
         await self.arm()
+        if spool is not None and self.armed_at_s is not None:
+            sup.motor_plan = MotorPlan(self.armed_at_s, self.cfg.ardupilot_arming_delay_s, *spool)
         if not await self.await_mode(modes.offboard, armed=True):
             raise DaemonError(Stop(StopCause.NOT_ARMED, modes.offboard))
         if sup.phase is Phase.ARMING:  # not if the law was stopped meanwhile (a signal while arming)

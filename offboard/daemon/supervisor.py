@@ -19,6 +19,12 @@ stops, the previous setpoint stays). After the last leg the flight ends (``missi
 legs are added or a stop is requested. In ``landing`` / ``handover`` the law goes on flying (holding the
 legs' reference) until the autopilot confirms the new mode; its stops are not taken then.
 
+**The motors first** (:mod:`offboard.daemon.spool`): on ArduPilot from the ground the law does not step
+until the motors can fly (the sequencer's :class:`~offboard.daemon.spool.MotorPlan`); meanwhile the
+spool setpoint is streamed (the state still must be fresh and inside the geofence). The tick that ends the
+wait starts the output stage afresh in :meth:`~FlightSupervisor.begin_tick` (:attr:`~FlightSupervisor.law_reset`:
+the recording's tick says ``reset``, where the replay resets too) and flies the first leg from there.
+
 A stop is taken by the daemon (:meth:`FlightSupervisor.law_stopped`), whose hand-over outcome comes back
 through :meth:`~FlightSupervisor.handed_over`. Listeners (:attr:`~FlightSupervisor.on_phase`,
 ``on_leg_end``, ``on_stop``) are called synchronously, within the tick or the call that caused them: an
@@ -40,6 +46,7 @@ from offboard.daemon.lawstep import law_inputs
 from offboard.daemon.legs import HoldLeg, Leg, TakeoffLeg
 from offboard.daemon.outcome import FlightRecord, HandOver, Phase, Stop, StopCause, StopKind
 from offboard.daemon.output import FlightSink, OutputStage, Setpoint
+from offboard.daemon.spool import MotorPlan, MotorsReady, MotorWait
 from offboard.daemon.state import StateAssembler
 
 
@@ -79,11 +86,12 @@ class EventLog:
 
 
 class FlightSupervisor:
-    """See the module docstring. *legs* are flown in order (the daemon's: a take-off, then the mission)."""
+    """See the module docstring. *legs* are flown in order (the daemon's: a take-off, then the mission).
+    *spool_setpoint*: what to stream while the motors spool (None: the law never waits for them)."""
 
     def __init__(self, cfg: DaemonConfig, vehicle: StateAssembler, output: OutputStage, legs: Iterable[Leg] = (),
                  *, after_last_leg: AfterLastLeg = AfterLastLeg.END_FLIGHT, land_at_end: bool = True,
-                 sink: FlightSink | None = None) -> None:
+                 sink: FlightSink | None = None, spool_setpoint: Setpoint | None = None) -> None:
         self.cfg = cfg
         self.vehicle = vehicle
         self.output = output
@@ -112,6 +120,14 @@ class FlightSupervisor:
         self.external = False
         self.handover = HandOver()
         self.offboard_start_s: float | None = None
+        self.spool_setpoint = spool_setpoint
+        #: The sequencer's plan for the motors (set before :meth:`start_offboard`; None: nothing to wait for).
+        self.motor_plan: MotorPlan | None = None
+        #: The wait for the motors and how it ended (None: the law did not wait).
+        self.motors_ready: MotorsReady | None = None
+        #: The output stage started afresh at this tick (the motors became ready).
+        self.law_reset = False
+        self._motor_wait: MotorWait | None = None
         self._t_tick = -math.inf
         self._queue: collections.deque[Leg] = collections.deque(legs)
         self._leg: Leg | None = None
@@ -163,11 +179,28 @@ class FlightSupervisor:
             f(phase)
 
     def start_offboard(self) -> None:
-        """Armed in offboard: the output stage starts afresh, the legs are flown from the next tick."""
+        """Armed in offboard: the output stage starts afresh, the legs are flown from the next tick — or, with
+        a :attr:`motor_plan` and the vehicle on the ground, from the tick its motors can fly."""
         self.output.reset()
         self.offboard_start_s = self.vehicle_time_s
         self.enter(Phase.FLYING)
         self.event("offboard control started")
+        plan = self.motor_plan
+        if plan is None or self.spool_setpoint is None:
+            return
+        if not self.vehicle.landed:
+            self.event("not waiting for the motors: the vehicle does not report being on the ground")
+            return
+        self._motor_wait = MotorWait(plan, self.spool_setpoint)
+        read = "MOT_SPOOL_TIME" if plan.spool_time_read else "MOT_SPOOL_TIME unread, default"
+        self.event(f"waiting for the motors: armed at {plan.armed_at_s:.3f} s, arming delay {plan.arming_delay_s:g} s"
+                   f" + {read} {plan.spool_time_s:g} s: ready at {plan.expected_s:.3f} s, or once the vehicle "
+                   "reports it left the ground")
+
+    @property
+    def waiting_for_motors(self) -> bool:
+        """The law is not flying yet: the motors are spooling (:mod:`offboard.daemon.spool`)."""
+        return self._motor_wait is not None
 
     # -- legs ---------------------------------------------------------------------------------
     @property
@@ -250,6 +283,16 @@ class FlightSupervisor:
         vehicle's view counts it (a candidate time base must last so many ticks)."""
         self._t_tick = t_s
         self.vehicle.tick()
+        self.law_reset = False
+        wait = self._motor_wait
+        if wait is not None and self.phase is Phase.FLYING:
+            cause = wait.ready(t_s, self.vehicle.landed_state)
+            if cause is not None:
+                self._motor_wait = None
+                self.motors_ready = MotorsReady(wait.plan, t_s, cause, wait.setpoint.thrust_norm)
+                self.output.reset()
+                self.law_reset = True
+                self.event(f"motors ready ({cause}) {t_s - wait.plan.armed_at_s:.3f} s after the arm: the law starts")
 
     def control(self, t_s: float, rx_now_s: float | None = None) -> None:
         """The tick's decisions (module docstring): updates :attr:`setpoint`, :attr:`pending`,
@@ -291,22 +334,14 @@ class FlightSupervisor:
         """One step of the law: the setpoint (the previous one if there is none to send) and the reason
         the law must stop, if any (the last one found, as they are checked in order)."""
         a = self.vehicle
+        wait = self._motor_wait
+        if wait is not None:  # the motors cannot fly yet: nothing for the law to act on, nor to integrate
+            return wait.setpoint, self._state_stop(t_s, rx_now_s, a.state())
         inputs = law_inputs(a, t_s, self.cfg.predict_latency, self.output.velocity_filter)
-        if inputs is None:
-            return self.setpoint, Stop(StopCause.NO_STATE)
+        stop = self._state_stop(t_s, rx_now_s, inputs.state if inputs is not None else None)
+        if inputs is None or stop is not None:
+            return self.setpoint, stop
         st = inputs.state
-        if rx_now_s is None:
-            age = t_s - a.state_time_s
-        else:
-            ages = a.ages_s(rx_now_s)
-            age = max(ages["attitude"], ages["position"])
-        if age > self.cfg.stale_after_s:
-            c = a.candidate
-            note = (f"the vehicle's clock went back to {c.first_s:.3f} s (from {c.from_s:.3f} s): a reboot, "
-                    "if it persists" if c is not None and c.behind else "")
-            return self.setpoint, Stop(StopCause.TELEMETRY_STALE, f"{age * 1e3:.0f} ms", note)
-        if not self.cfg.geofence.contains(st.pos_enu_m):
-            return self.setpoint, Stop(StopCause.GEOFENCE, str(tuple(round(v, 2) for v in st.pos_enu_m)))
         ref, stop = self._reference(t_s, st)
         try:
             step = self.output.step(inputs, ref)
@@ -320,6 +355,25 @@ class FlightSupervisor:
         if stop is None and self._legs_finished and self.after_last_leg is AfterLastLeg.END_FLIGHT:
             stop = Stop(StopCause.MISSION_COMPLETE)
         return step.setpoint, stop
+
+    def _state_stop(self, t_s: float, rx_now_s: float | None, st: VehicleState | None) -> Stop | None:
+        """Why the law cannot go on with *st*: none, stale, or outside the geofence (checked in that order)."""
+        if st is None:
+            return Stop(StopCause.NO_STATE)
+        a = self.vehicle
+        if rx_now_s is None:
+            age = t_s - a.state_time_s
+        else:
+            ages = a.ages_s(rx_now_s)
+            age = max(ages["attitude"], ages["position"])
+        if age > self.cfg.stale_after_s:
+            c = a.candidate
+            note = (f"the vehicle's clock went back to {c.first_s:.3f} s (from {c.from_s:.3f} s): a reboot, "
+                    "if it persists" if c is not None and c.behind else "")
+            return Stop(StopCause.TELEMETRY_STALE, f"{age * 1e3:.0f} ms", note)
+        if not self.cfg.geofence.contains(st.pos_enu_m):
+            return Stop(StopCause.GEOFENCE, str(tuple(round(v, 2) for v in st.pos_enu_m)))
+        return None
 
     # -- ending -------------------------------------------------------------------------------
     def law_stopped(self, stop: Stop) -> HandoverPlan | None:
