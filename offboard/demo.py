@@ -161,7 +161,8 @@ async def fly_mock(personality: str, mission: Mission,
         d_true = true_disturbance(mock_cfg.disturbance, series["t_s"])
         series.update({f"d_{c}": v for c, v in d_true.items()})
         result.record.rows.update({f"d_{c}": list(v) for c, v in d_true.items()})
-        metrics.update(first_hover_metrics(series, mission, result.offboard_start_s, settings, d_true=d_true))
+        metrics.update(first_hover_metrics(series, mission, result.offboard_start_s, settings, d_true=d_true,
+                                           observer_start_s=result.law_start_s))
     metrics.update({
         "ok": result.ok, "reason": result.reason,
         "loop_rate_hz": result.loop.ticks / max(mock.sim_time_s, 1e-9),
@@ -185,16 +186,18 @@ def true_disturbance(models: Any, t_s: np.ndarray) -> dict[str, np.ndarray]:
 
 def first_hover_metrics(series: dict[str, np.ndarray], mission: Mission, offboard_start_s: float | None,
                         settings: DaemonSettings, d_true: dict[str, np.ndarray] | None = None,
-                        settle_tol_m: float | None = None) -> dict[str, Any]:
+                        settle_tol_m: float | None = None, observer_start_s: float | None = None) -> dict[str, Any]:
     """:func:`offboard.metrics.flight_metrics` of the mission's first hover point (the demo's metrics: settle
     from the switch into offboard, within *settle_tol_m*, default 5 cm); {} without a hover segment, rows or
-    an offboard start. *d_true* (the mock's true disturbance) adds the observer's error against it."""
+    an offboard start. *d_true* (the mock's true disturbance) adds the observer's error against it, from 5 s
+    after *observer_start_s* (the law's start: ``DaemonResult.law_start_s``; default the offboard start)."""
     hover = next((s for s in mission.segments if isinstance(s, Hover)), None)
     if not series or hover is None or offboard_start_s is None:
         return {}
     extra = {} if settle_tol_m is None else {"settle_tol_m": settle_tol_m}
     return flight_metrics(series, hover.target_enu_m, hover.yaw_rad, offboard_start_s, d_true=d_true,
-                          max_tilt_limit_rad=settings.controller.limits.max_tilt_rad, **extra)
+                          max_tilt_limit_rad=settings.controller.limits.max_tilt_rad, t_observer_s=observer_start_s,
+                          **extra)
 
 
 def write_demo_outputs(run: DemoRun, out_dir: Path, figures: bool = True) -> None:

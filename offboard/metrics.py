@@ -107,13 +107,15 @@ def paper_metrics(res: SimResult) -> dict[str, Any]:
 def flight_metrics(series: dict[str, np.ndarray], target_enu_m: tuple[float, float, float], target_yaw_rad: float,
                    t_offboard_s: float, hover_end_s: float | None = None,
                    d_true: dict[str, np.ndarray] | None = None, max_tilt_limit_rad: float | None = None,
-                   settle_tol_m: float = SETTLE_TOL_M) -> dict[str, Any]:
+                   settle_tol_m: float = SETTLE_TOL_M, t_observer_s: float | None = None) -> dict[str, Any]:
     """Metrics of a flight flown by the daemon (keys as :func:`paper_metrics` where they apply).
 
     *series* are the daemon's per-tick rows (vehicle time ``t_s``, ENU). ``settle_time_s`` counts
     from the switch into offboard (*t_offboard_s*), to within *settle_tol_m* of the target; the RMS
     and the "final" values are taken over the last 10 s of the hover, ending at *hover_end_s*
-    (default: the last ``flying`` row).
+    (default: the last ``flying`` row). The observer's error counts from 5 s after it started,
+    *t_observer_s* (the law's start, later than the switch where it waited for the motors; default
+    *t_offboard_s*).
     """
     t = series["t_s"]
     flying = series.get("flying", np.ones_like(t)) > 0.5
@@ -150,7 +152,7 @@ def flight_metrics(series: dict[str, np.ndarray], target_enu_m: tuple[float, flo
     if max_tilt_limit_rad is not None:
         out["max_tilt_limit_rad"] = max_tilt_limit_rad
     if d_true is not None:
-        after = flying & (t >= t_offboard_s + NDO_AFTER_S)
+        after = flying & (t >= (t_offboard_s if t_observer_s is None else t_observer_s) + NDO_AFTER_S)
         out["ndo_max_abs_error_after_5s"] = [
             float(np.max(np.abs(d_true[c][after] - series[f"d_hat_{c}"][after]))) if c in d_true and after.any()
             else None for c in CH]
@@ -176,7 +178,8 @@ def flight_metrics(series: dict[str, np.ndarray], target_enu_m: tuple[float, flo
 # * ``mean_offset_m`` (hover hold): the norm of the mean position-error vector over the hold window —
 #   a steady offset; ``rms_about_mean_m``: the RMS of the error about that mean — the wander (how the
 #   autopilots' own hold figures are quoted).
-# * ``disturbance_estimate_rms_error``: per channel x, y, z, RMS of d_true − d̂ from offboard + 5 s
+# * ``disturbance_estimate_rms_error``: per channel x, y, z, RMS of d_true − d̂ from 5 s after the law's
+#   start (its observer's; the switch into offboard unless it waited for the motors: DaemonResult.law_start_s)
 #   (d_true = the disturbance models injected into the mock; not drag, wind or model error).
 
 RATE_SAT_FRACTION = 0.999
@@ -327,7 +330,8 @@ def effort_metrics(series: dict[str, np.ndarray], max_rates_rad_s: tuple[float, 
 
 def disturbance_estimate_metrics(series: dict[str, np.ndarray], d_true: dict[str, np.ndarray],
                                  t_offboard_s: float) -> dict[str, Any]:
-    """d_true − d̂ on x, y, z from *t_offboard_s* + 5 s: RMS per channel and the max over channels."""
+    """d_true − d̂ on x, y, z from *t_offboard_s* (the law's start) + 5 s: RMS per channel and the max over
+    channels."""
     t = series["t_s"]
     flying = series.get("flying", np.ones_like(t)) > 0.5
     after = flying & (t >= t_offboard_s + NDO_AFTER_S)

@@ -258,6 +258,21 @@ def test_without_the_wait_the_law_winds_up_against_motors_that_are_off(flights) 
     assert f["climb_peak_m_s"] > 2.0 * PREFILTER_PEAK_RATE_M_S  # climbs out at 2.4 m/s
 
 
+def test_the_observers_error_counts_from_the_laws_start(flights) -> None:
+    # The metrics' "d̂ error after 5 s" is the observer's convergence: from when it started, not the switch.
+    waited, _ = flights[True]
+    not_waited, _ = flights[False]
+    assert waited.result.motors_ready is not None
+    assert waited.result.law_start_s == waited.result.motors_ready.started_s > waited.result.offboard_start_s
+    assert not_waited.result.law_start_s == not_waited.result.offboard_start_s
+    # The demo's paper-hover criterion (config/scenarios/hil/paper-hover.yaml): d̂ error RMS ≤ 0.06 m/s².
+    from offboard.metrics import disturbance_estimate_metrics
+
+    rows = {k: np.asarray(v, dtype=float) for k, v in waited.result.record.rows.items()}
+    err = disturbance_estimate_metrics(rows, {c: rows[f"d_{c}"] for c in "xyz"}, waited.result.law_start_s)
+    assert max(err["disturbance_estimate_rms_error"]) <= 0.06
+
+
 def test_a_waited_flight_replays_bit_for_bit(flights) -> None:
     _, path = flights[True]
     same = replay_recording(path)

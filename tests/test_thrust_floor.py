@@ -50,8 +50,11 @@ def test_a_free_fall_demand_gets_the_floor(variant: str) -> None:
 
 #: The link-fault seed of the flight. Over the in-process link (issue 20) the scenario's own seed (1)
 #: flies another lossy flight than over UDP, one that stays below 90° without the floor too; over fault
-#: seeds 2-17, 7 flights flip without the floor (max tilt 3.04-3.10 rad) and none with it (≤ 0.79 rad,
-#: hover RMS ≤ 10 mm). Seed 3 is the first of them.
+#: seeds 2-17, with take-offs that do not wait for the motors, 7 flights flip without the floor (max tilt
+#: 3.04-3.10 rad) and none with it (≤ 0.79 rad, hover RMS ≤ 10 mm). Seed 3 is the first of them. With the
+#: wait none of seeds 2-17 flips without the floor (flown once each: max tilt 0.66-1.12 rad, hover ≤ 10.0 mm).
+#: (This lossy flight is not always the same flight run to run on a loaded machine: seed 4 without the wait
+#: gave max tilt 0.69, 3.07 and 2.29 rad in three runs; seed 3 flipped in every run seen.)
 FAULT_SEED = 3
 
 

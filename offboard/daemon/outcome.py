@@ -304,6 +304,12 @@ class DaemonResult:
     motors_ready: MotorsReady | None = None
 
     @property
+    def law_start_s(self) -> float | None:
+        """When the law first flew (its observers started): once the motors were ready if it waited for them,
+        else at the switch into offboard; None if it never got there."""
+        return self.motors_ready.started_s if self.motors_ready is not None else self.offboard_start_s
+
+    @property
     def ok(self) -> bool:
         """The flight ended as planned: completed or stopped on request, and the hand-over confirmed."""
         return self.stop.kind in (StopKind.COMPLETED, StopKind.REQUESTED) and self.handover.confirmed

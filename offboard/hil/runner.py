@@ -172,9 +172,9 @@ def hil_metrics(base: dict[str, Any], result: DaemonResult, mission: Mission, mi
         if times:
             mission_window = (min(v[0] for v in times.values()), max(v[1] for v in times.values()))
         m.update(effort_metrics(series, max_rates))
-        if has_observer and all(f"d_{c}" in series for c in "xyz") and result.offboard_start_s is not None:
-            m.update(disturbance_estimate_metrics(series, {c: series[f"d_{c}"] for c in "xyz"},
-                                                  result.offboard_start_s))
+        t_law = result.law_start_s
+        if has_observer and all(f"d_{c}" in series for c in "xyz") and t_law is not None:
+            m.update(disturbance_estimate_metrics(series, {c: series[f"d_{c}"] for c in "xyz"}, t_law))
         else:
             m.update({"disturbance_estimate_rms_error": None, "disturbance_estimate_max_error": None})
     # Over the mission (take-off done → last segment done): the SITL README's "rate effort".
@@ -298,7 +298,7 @@ async def _fly_mock(sc: HilScenario, job: Job, personality: str) -> tuple[dict[s
     base = dict(run.metrics)
     d_true = {c: series[f"d_{c}"] for c in "xyz"} if all(f"d_{c}" in series for c in "xyz") else None
     base.update(first_hover_metrics(series, sc.mission, run.result.offboard_start_s, run.settings, d_true,
-                                    sc.settle_tol_m))
+                                    sc.settle_tol_m, observer_start_s=run.result.law_start_s))
     m = hil_metrics(base, run.result, sc.mission, run.mission_log, _max_rates(run.settings),
                     _has_observer(run.settings), failsafes, sc.settle_tol_m)
     m.update(payload_response(m, series, [e.t_s for e in run.mock.events_of("payload")]))
@@ -404,7 +404,8 @@ def flight_metrics_of(sc: HilScenario, settings: Any, result: DaemonResult, miss
         "mode_changes": result.modes, "landed": result.landed, "disarmed": result.disarmed,
         "sim_time_s": None, "wall_time_s": wall_time_s,
         "events": [f"{t:.3f} {e}" for t, e in result.events]}
-    base.update(first_hover_metrics(series, sc.mission, result.offboard_start_s, settings, d_true, sc.settle_tol_m))
+    base.update(first_hover_metrics(series, sc.mission, result.offboard_start_s, settings, d_true, sc.settle_tol_m,
+                                    observer_start_s=result.law_start_s))
     m = hil_metrics(base, result, sc.mission, mission_log, _max_rates(settings), _has_observer(settings),
                     statustext_failsafes(result.events), sc.settle_tol_m)
     # A URL target's clock counts from its own boot, before this flight (flying_time_s is the flight's).
