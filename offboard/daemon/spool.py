@@ -21,7 +21,8 @@ that finds either (:class:`ReadyCause`):
 * the vehicle reporting it is no longer on the ground (EXTENDED_SYS_STATE ``landed_state``), or
 * the arm's COMMAND_ACK + ``ardupilot_arming_delay_s`` + MOT_SPOOL_TIME (read with PARAM_REQUEST_READ
   before arming; ``ardupilot_spool_time_s`` if it cannot be read) of vehicle time — the ACK comes after
-  the arm, so this is never early by more than the telemetry's age.
+  the arm, but its vehicle time is the newest telemetry's: early by about a sample (the real SITL: the
+  law started 18 ms before NOT_LANDED, and the vehicle climbed 30 ms after it started).
 
 A vehicle that does not report ON_GROUND (in the air, or no EXTENDED_SYS_STATE) is never made to wait:
 the spool thrust would drop a flying one.
