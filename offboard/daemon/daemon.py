@@ -101,6 +101,8 @@ class OffboardDaemon:
         self._phase_events: dict[Phase, asyncio.Event] = {}
         self.supervisor.on_phase.append(self._phase_entered)
         self.sequencer: AutopilotSequencer | None = None
+        #: Vehicle time of the target's latest HEARTBEAT (its age in lockstep: see _heartbeat_age_s).
+        self._heartbeat_vehicle_s: float | None = None
 
     # -- what the outside sees ----------------------------------------------------------------
     @property
@@ -163,8 +165,10 @@ class OffboardDaemon:
             return
         what = self.assembler.update(msg, rx)
         self._changed.set()
-        if what == "heartbeat" and self.phase is not Phase.CONNECT:
-            self.supervisor.note_mode()
+        if what == "heartbeat":
+            self._heartbeat_vehicle_s = self.vehicle_time_s
+            if self.phase is not Phase.CONNECT:
+                self.supervisor.note_mode()
         elif what == "marker" or (what in ("attitude", "position") and not self.lockstep):
             self.vehicle_clock.advance(self.vehicle_time_s)
             self.scheduler.on_frame()
@@ -247,6 +251,8 @@ class OffboardDaemon:
             new, seen = changed.count != seen, changed.count
             if new:
                 heard_s = time.monotonic()
+                if self.lockstep:  # on the vehicle's clock, as its frames come (_heartbeat_age_s)
+                    self._check_heartbeat()
             if sup.pending is None and not self.stop_request.is_set():
                 return False
             return new or not self.lockstep or time.monotonic() - heard_s >= self.cfg.lockstep_wait_wall_s
@@ -260,12 +266,26 @@ class OffboardDaemon:
                 await changed.wait(remaining)
             else:
                 break
-            hb_age = time.monotonic() - self.assembler.heartbeat.rx_time_s
-            if hb_age > self.cfg.heartbeat_lost_s:
-                raise DaemonError(Stop(StopCause.VEHICLE_SILENT, f"no HEARTBEAT for {hb_age:.1f} s"))
+            if not self.lockstep:
+                self._check_heartbeat()
         if sup.pending is None:
             sup.pending = Stop(StopCause.SIGNAL)
         return sup.pending
+
+    def _check_heartbeat(self) -> None:
+        if (hb_age := self._heartbeat_age_s()) > self.cfg.heartbeat_lost_s:
+            raise DaemonError(Stop(StopCause.VEHICLE_SILENT, f"no HEARTBEAT for {hb_age:.1f} s"))
+
+    def _heartbeat_age_s(self) -> float:
+        """Age of the target's latest HEARTBEAT, s. In lockstep on the vehicle's clock: its 1 Hz
+        HEARTBEAT is 1 Hz of simulated time, so a machine that runs the flight slower than real time
+        (a loaded CI runner) must not read the wall-clock gap as a silent vehicle; a vehicle that
+        stops sending frames altogether is the lockstep scheduler's ``lockstep_wait_wall_s``."""
+        if self.lockstep:
+            if self._heartbeat_vehicle_s is None:  # none since the connecting one: count from now
+                self._heartbeat_vehicle_s = self.vehicle_time_s
+            return self.vehicle_time_s - self._heartbeat_vehicle_s
+        return time.monotonic() - self.assembler.heartbeat.rx_time_s
 
     def _connected(self, hb: Any) -> None:
         """The vehicle's first HEARTBEAT *hb*: only its autopilot is followed from now on; its kind."""
