@@ -8,6 +8,9 @@ __version__ = "0.1.0"
 
 #: Public names loaded on first use (``offboard.Trajectory``), so ``import offboard`` stays light.
 _LAZY = dict.fromkeys(("Trajectory", "Limits", "TrajectorySource", "TrajectoryError"), "offboard.trajectory")
+#: The Python API (docs/api.md): ``async with offboard.connect(url) as vehicle``.
+_LAZY |= dict.fromkeys(("connect", "Vehicle", "Telemetry", "LegResult", "Stage", "OffboardError", "PhaseError",
+                        "FlightEnded", "CommandInterrupted", "NotArrived", "ConnectionFailed"), "offboard.api")
 
 
 def __getattr__(name: str) -> Any:

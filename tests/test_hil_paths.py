@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from flight_checks import assert_commands_within, assert_flew_the_plan, assert_plan_within
 
 from offboard.cli import main
 from offboard.conf import CONFIG_DIR
@@ -60,29 +61,13 @@ def test_the_flown_reference_is_the_plan_within_the_limits_and_tracked(flights: 
     assert isinstance(hover, Hover)
     start = Reference(pos_enu_m=hover.target_enu_m, yaw_rad=hover.yaw_rad)
     plan = plan_segment(sc.mission.segments[1], start, limits)  # type: ignore[arg-type]
-    t = s["t_s"]
-    win = (t >= seg_m["t_start_s"] - 1e-9) & (t <= seg_m["t_end_s"] + 1e-9)
-    tau = t[win] - seg_m["t_start_s"]
-    assert tau[-1] == pytest.approx(plan.duration_s, abs=0.011)  # flown to its end (one 10 ms tick)
-    planned = plan.samples(tau)
-    flown = np.array([s["target_x"][win], s["target_y"][win], s["target_z"][win]])
-    assert np.max(np.abs(flown - planned.pos_enu_m)) < 1e-9  # the very plan, tick by tick
-    assert np.max(np.abs(s["target_yaw"][win] - planned.yaw_rad)) < 1e-9
+    win, flown = assert_flew_the_plan(s, plan, seg_m["t_start_s"], seg_m["t_end_s"])
     # The plan keeps the limits; the recorded reference's differences agree with its peaks (to 1 %).
+    assert_plan_within(plan, limits)
     p = plan.peaks
-    assert p.speed_xy_m_s <= limits.max_speed_xy_m_s and p.acc_xy_m_s2 <= limits.acc_xy_m_s2 * (1 + 1e-6)
-    assert p.speed_up_m_s <= limits.max_speed_up_m_s and p.speed_down_m_s <= limits.max_speed_down_m_s
-    assert p.yaw_rate_rad_s <= limits.max_yaw_rate_rad_s * (1 + 1e-6) and p.tilt_ratio <= 1.0
     assert seg_m["reference_max_speed_xy_m_s"] == pytest.approx(p.speed_xy_m_s, rel=0.01)
     assert seg_m["reference_max_acc_xy_m_s2"] == pytest.approx(p.acc_xy_m_s2, rel=0.01)
-    # Nothing outside the law's limits commanded: tilt (roll/pitch desired) and the body-rate setpoints.
-    lim = settings.controller.limits
-    flying = s["flying"] > 0.5
-    tilt = np.arccos(np.cos(s["roll_des_rad"][flying]) * np.cos(s["pitch_des_rad"][flying]))
-    assert np.max(tilt) <= lim.max_tilt_rad + 1e-9
-    for col, mx in (("p_rad_s", lim.max_roll_rate_rad_s), ("q_rad_s", lim.max_pitch_rate_rad_s),
-                    ("r_rad_s", lim.max_yaw_rate_rad_s)):
-        assert np.max(np.abs(s[col][flying])) <= mx + 1e-9
+    assert_commands_within(s, settings.controller.limits)
     # Tracking: recomputed from the series, it is the reported value, and within the scenario's band.
     err = np.sqrt((s["x_m"][win] - flown[0]) ** 2 + (s["y_m"][win] - flown[1]) ** 2 + (s["z_m"][win] - flown[2]) ** 2)
     rms = float(np.sqrt(np.mean(err ** 2)))

@@ -61,12 +61,14 @@ class OffboardDaemon:
     *takeoff*: False to fly the mission from where the vehicle is. *legs*: what to fly instead of the
     take-off and the mission (the mission still says whether to land at the end); *after_last_leg*: end
     the flight when they are done, or hold. *output*: the output stage (default: the law →
-    SET_ATTITUDE_TARGET)."""
+    SET_ATTITUDE_TARGET). *start_gate*: once connected, wait for it before sequencing into offboard control (the
+    Python API opens it at its take-off); idle setpoints stream meanwhile and nothing is asked of the vehicle."""
 
     def __init__(self, settings: DaemonSettings, mission: Mission | None, url: str, *, lockstep: bool = False,
                  stop: asyncio.Event | None = None, remotes: tuple[tuple[str, int], ...] = (),
                  recorder: Recorder | None = None, takeoff: bool = True, legs: Sequence[Leg] | None = None,
-                 after_last_leg: AfterLastLeg = AfterLastLeg.END_FLIGHT, output: OutputStage | None = None) -> None:
+                 after_last_leg: AfterLastLeg = AfterLastLeg.END_FLIGHT, output: OutputStage | None = None,
+                 start_gate: asyncio.Event | None = None) -> None:
         self.settings = settings
         self.cfg = cfg = settings.daemon
         self.mission = mission
@@ -74,6 +76,7 @@ class OffboardDaemon:
         self.lockstep = lockstep
         self.remotes = remotes
         self.stop_request = stop or asyncio.Event()
+        self.start_gate = start_gate
         self.period_s = 1.0 / cfg.rate_hz
         self.assembler = StateAssembler(loop_rate_hz=cfg.rate_hz)
         self.output: OutputStage = output or LawOutput(settings.controller,
@@ -267,6 +270,13 @@ class OffboardDaemon:
             sup.pending = Stop(StopCause.SIGNAL)
         return sup.pending
 
+    async def _enter_offboard(self) -> None:
+        """Into offboard control, once the start gate (if any) is open."""
+        if self.start_gate is not None:
+            await self.start_gate.wait()
+        assert self.sequencer is not None
+        await self.sequencer.enter_offboard()
+
     def _connected(self, hb: Any) -> None:
         """The vehicle's first HEARTBEAT *hb*: only its autopilot is followed from now on; its kind."""
         conn, link = self.link.conn, self.link
@@ -326,7 +336,7 @@ class OffboardDaemon:
             error: DaemonError | CommandTimeout | None = None
             seq = watch = None
             try:
-                seq = asyncio.get_running_loop().create_task(self.sequencer.enter_offboard(), name="sequencing")
+                seq = asyncio.get_running_loop().create_task(self._enter_offboard(), name="sequencing")
                 watch = asyncio.get_running_loop().create_task(self._watch(), name="watch")
                 pending: set[asyncio.Task[Any]] = {seq, watch, loop}
                 while True:

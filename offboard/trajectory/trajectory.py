@@ -331,6 +331,13 @@ class Trajectory:
         return (f"Trajectory({self.kind}, {self.duration_s:.3f} s, from {self.start.pos_enu_m} to "
                 f"{self.end.pos_enu_m} ENU)")
 
+    def within(self, limits: Limits) -> Trajectory:
+        """This trajectory checked against *limits* (e.g. a vehicle's, for one planned with the defaults): itself
+        if they are its own, else the same reference under *limits* (:class:`TrajectoryError` if it breaks one)."""
+        if limits == self.limits:
+            return self
+        return Trajectory(self._parts, self.kind, limits, self._source)._checked()
+
     # -- joining ----------------------------------------------------------------------------------
     def with_lead_in(self, start: Reference, speed_m_s: float | None = None) -> Trajectory:
         """This trajectory entered from *start* (position and heading, at rest): a turn on the spot, or a goto
