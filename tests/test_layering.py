@@ -163,3 +163,33 @@ def test_offboard_run_loads_no_mock_and_no_paper_simulator() -> None:
             continue
         bad = [n for n in _imports(Path(file), runtime_only=True) if _forbidden(n)]
         assert not bad, f"{name} (loaded by offboard run) imports {bad}"
+
+
+# ------------------------------------------------------------------------------------- the Python API
+_API_URL_PATH = """
+import json, sys
+import offboard
+after_import = sorted(m for m in sys.modules if m.startswith(("offboard.", "numpy", "sitl_mock", "yaml")))
+vehicle = offboard.connect("udpin://127.0.0.1:14540")  # the settings loaded and checked, nothing opened
+files = {m: getattr(mod, "__file__", None) for m, mod in sorted(sys.modules.items())}
+print(json.dumps({"after_import": after_import, "vehicle": type(vehicle).__name__, "modules": files}))
+"""
+
+
+def test_import_offboard_is_light_and_an_api_url_flight_loads_no_mock() -> None:
+    """``import offboard`` loads nothing but the package (``offboard.connect``, ``offboard.Trajectory`` are lazy);
+    ``offboard.connect(URL)`` loads the daemon and nothing of the mock (only ``mock:`` URLs load
+    offboard.api.mock, the API's one module that imports sitl_mock), nor will the flight."""
+    out = subprocess.run([sys.executable, "-c", _API_URL_PATH], capture_output=True, text=True, check=True).stdout
+    report = json.loads(out.strip().splitlines()[-1])
+    assert report["after_import"] == [] and report["vehicle"] == "Vehicle"
+    modules = report["modules"]
+    assert "offboard.api.vehicle" in modules and "offboard.daemon.daemon" in modules
+    assert "offboard.api.mock" not in modules
+    assert [m for m in modules if _forbidden(m)] == []
+    for name, file in modules.items():
+        if name.split(".")[0] != "offboard" or name in DISPATCHERS or file is None:
+            continue
+        bad = [n for n in _imports(Path(file), runtime_only=True)
+               if _forbidden(n) or (n.startswith("offboard.api.mock") and name != "offboard.api.connect")]
+        assert not bad, f"{name} (loaded by offboard.connect(URL)) imports {bad}"

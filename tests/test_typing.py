@@ -1,5 +1,5 @@
-"""mypy (settings in pyproject.toml) is clean on the typed packages: the daemon (offboard/daemon) and the trajectories
-(offboard/trajectory). Run as
+"""mypy (settings in pyproject.toml) is clean on the typed packages: the daemon (offboard/daemon), the trajectories
+(offboard/trajectory) and the Python API (offboard/api). Run as
 ``python -m mypy`` in a subprocess, as a developer would; its cache (.mypy_cache) makes reruns quick."""
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-TYPED = ("offboard/daemon", "offboard/trajectory")
+TYPED = ("offboard/daemon", "offboard/trajectory", "offboard/api")
 
 
 def test_mypy_is_clean_on_the_typed_packages() -> None:

@@ -195,11 +195,11 @@ class CommandSource:
             self.current = self._hold
             return self._hold
         if self._next is not None:
-            cmd, self._next = self._next, None
-            cmd.begin(t_s, self._hold)
-            self._active = cmd
-            dur = f" ({cmd.trajectory.duration_s:.3f} s)" if cmd.trajectory is not None else ""
-            self.log.append((t_s, f"api: {cmd.kind} started{dur}"))
+            new, self._next = self._next, None
+            new.begin(t_s, self._hold)
+            self._active = new
+            dur = f" ({new.trajectory.duration_s:.3f} s)" if new.trajectory is not None else ""
+            self.log.append((t_s, f"api: {new.kind} started{dur}"))
         cmd = self._active
         if cmd is None:
             ref = self._hold
