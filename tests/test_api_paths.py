@@ -9,7 +9,7 @@ the paper's quad-X reporting its exact truth), judged against the same path flow
 * tracking RMS (``offboard.metrics.tracking_segment_metrics``, the harness's own definition, over the
   command's window: lead-in included) within the scenario's mock band, and within 10 % of the mission's:
   the same plan, law and vehicle, only the state the path starts from differs (the API's take-off climbs
-  straight to the hover point, the mission's climbs 1.5 m and steps up), which moved the RMS by 0.06-0.19 mm
+  straight to the hover point, the mission's climbs 1.5 m and steps up), which moved the RMS by 0.05-0.19 mm
   (0.7-2.4 %) when measured (docs/api.md has the figures);
 * the flight ends as asked: the land requested, confirmed, disarmed.
 """
