@@ -282,3 +282,32 @@ def test_bad_settings_and_urls_are_refused_before_anything_is_opened() -> None:
         offboard.connect("mock:sih")
     with pytest.raises(ConfigError, match="mock"):
         offboard.connect("udpin:127.0.0.1:14540", sets=["mock.estimator.model=ekf"])
+
+
+async def test_no_vehicle_on_the_url_is_connection_failed() -> None:
+    from offboard.api import ConnectionFailed
+    from sitl_mock.testing import free_port
+
+    with pytest.raises(ConnectionFailed):
+        async with offboard.connect(f"udpin:127.0.0.1:{free_port()}", sets=["daemon.connect_timeout_s=0.3"]):
+            raise AssertionError("nobody answered")
+
+
+@pytest.mark.slow
+async def test_a_url_flight_against_a_real_time_mock_over_udp() -> None:
+    """Any other URL is a real link: the mock as its own vehicle on loopback UDP, on the wall clock (as PX4
+    SITL's offboard link), the daemon's defaults (tuned for real autopilots) — a short flight, ~10 s."""
+    from sitl_mock.testing import mock_config
+    from sitl_mock.vehicle import MockVehicle
+
+    cfg, p_vehicle, p_client = mock_config("px4", vehicle="quad-x", speedup=1.0)
+    async with MockVehicle(cfg) as mock:
+        async with offboard.connect(f"udpin:127.0.0.1:{p_client}", remotes=[("127.0.0.1", p_vehicle)]) as vehicle:
+            assert vehicle.mock is None and vehicle.stage is Stage.GROUND
+            up = await vehicle.takeoff(altitude_m=1.0)
+            assert up.arrived and mock.armed and mock.mode == "OFFBOARD"
+            s = vehicle.state
+            assert s is not None and math.dist(s.position_ned_m, mock.truth.pos_ned_m) < 0.05
+            res = await vehicle.land()
+    assert res.stop.cause is StopCause.LAND_REQUESTED and res.handover == PX4_LANDED
+    assert res.loop.latency_p99_ms is not None  # measured on the wall clock: a real link, not lockstep

@@ -195,6 +195,20 @@ def test_a_circle_away_from_the_start_gets_a_lead_in_within_the_limits() -> None
     assert p.yaw_rate_rad_s <= 0.785 * (1 + 1e-6) and p.yaw_acc_rad_s2 <= 1.047 * (1 + 1e-6)
 
 
+def test_within_checks_a_trajectory_against_another_vehicles_limits() -> None:
+    traj = Trajectory.goto(START, position_enu_m=(10.0, 0.0, 4.0), speed_m_s=3.0, limits=LIMITS)
+    assert traj.within(LIMITS) is traj  # its own limits: itself, unchecked again
+    slower = dataclasses.replace(LIMITS, max_speed_xy_m_s=2.0)
+    with pytest.raises(TrajectoryError, match="speed"):
+        traj.within(slower)  # cruises at 3 m/s: more than the other vehicle may
+    fenced = dataclasses.replace(LIMITS, geofence_min_enu_m=(-5.0, -5.0, -1.0), geofence_max_enu_m=(5.0, 5.0, 10.0))
+    with pytest.raises(TrajectoryError):
+        traj.within(fenced)  # ends 10 m east: outside that fence
+    looser = dataclasses.replace(LIMITS, max_speed_xy_m_s=8.0)
+    same = traj.within(looser)
+    assert same.limits == looser and same.duration_s == traj.duration_s and same.end == traj.end
+
+
 # -- every kind: derivatives against finite differences of the trajectory itself ---------------------
 def _kinds() -> dict[str, Trajectory]:
     T = Trajectory
