@@ -1,9 +1,11 @@
-"""The vehicle-silent watch (``heartbeat_lost_s``) in lockstep counts on the vehicle's clock.
+"""The vehicle-silent watch (``heartbeat_lost_s``) in lockstep counts on the vehicle's clock too.
 
 A lockstep flight runs as fast as the machine lets it: on a loaded machine one simulated second of
 the mock's 1 Hz HEARTBEAT can take longer than ``heartbeat_lost_s`` of wall time. The watch must not
 read that as a vehicle that stopped answering; a vehicle whose HEARTBEAT really stops (its frames
-still coming) must still be caught, ``heartbeat_lost_s`` of *vehicle* time after its last one.
+still coming) must still be caught, no sooner than ``heartbeat_lost_s`` of *vehicle* time after its
+last one (and of wall time: a lossy link's missing heartbeats in a fast lockstep flight are not a
+silent vehicle either).
 """
 
 from __future__ import annotations
@@ -39,7 +41,12 @@ async def test_a_wall_clock_stall_in_lockstep_is_not_a_silent_vehicle(monkeypatc
     assert run.result.ok and run.result.stop.cause is StopCause.MISSION_COMPLETE, run.result.stop
 
 
-async def test_heartbeats_that_stop_in_lockstep_are_caught_on_the_vehicle_clock() -> None:
+async def test_heartbeats_that_stop_in_lockstep_are_caught_on_the_vehicle_clock(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    # As the silence begins the wall clock jumps 10 s ahead (a slow machine): from then on the vehicle's
+    # clock decides when the limit is reached.
+    shift = [0.0]
+    monkeypatch.setattr(daemon_module, "time", types.SimpleNamespace(monotonic=lambda: time.monotonic() + shift[0]))
     stopped_at_s = 12.0
 
     async def silence(daemon: OffboardDaemon, mock: MockVehicle, port: int | None) -> None:
@@ -53,11 +60,13 @@ async def test_heartbeats_that_stop_in_lockstep_are_caught_on_the_vehicle_clock(
                     _send(frame)
 
             link.send_frame = no_heartbeat
+        shift[0] = 10.0
 
     run = await run_demo("px4", during=silence)
     res = run.result
     assert res.stop.cause is StopCause.VEHICLE_SILENT and res.stop.kind is StopKind.FAILED, res.stop
-    # The last HEARTBEAT came at most 1 s (its period) before the silence began; the stop within a
-    # frame of the limit after it.
+    # The last HEARTBEAT came at most 1 s (its period) before the silence began; the stop no sooner than
+    # the limit after it on the vehicle's clock, and at the watch's next look (every 0.1 s of wall time:
+    # up to 2 s of a lockstep flight's vehicle time on a fast machine).
     assert res.stopped_at_s is not None
-    assert stopped_at_s - 1.0 + HEARTBEAT_LOST_S <= res.stopped_at_s <= stopped_at_s + HEARTBEAT_LOST_S + 0.05
+    assert stopped_at_s - 1.0 + HEARTBEAT_LOST_S <= res.stopped_at_s <= stopped_at_s + HEARTBEAT_LOST_S + 2.0

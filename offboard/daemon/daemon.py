@@ -54,6 +54,17 @@ MSG_SYSTEM_TIME = 2
 __all__ = ["DaemonError", "DaemonResult", "FlightRecord", "OffboardDaemon"]
 
 
+async def _ended(task: asyncio.Task[Any] | None) -> None:
+    """Cancel *task* (the sequencing into offboard) and wait until it has ended: once the law has
+    stopped, the hand-over is the only thing asked of the vehicle — a sequencing still arming or asking
+    for the offboard mode would otherwise do so behind the Hold the hand-over confirms."""
+    if task is None or task.done():
+        return
+    task.cancel()
+    with contextlib.suppress(asyncio.CancelledError, DaemonError, CommandTimeout):
+        await task
+
+
 class OffboardDaemon:
     """Fly *mission* (after a take-off) on the vehicle at *url*; :meth:`run` returns the result.
     *mission* may be None when *legs* are given (a live reference stream).
@@ -254,8 +265,6 @@ class OffboardDaemon:
             new, seen = changed.count != seen, changed.count
             if new:
                 heard_s = time.monotonic()
-                if self.lockstep:  # on the vehicle's clock, as its frames come (_heartbeat_age_s)
-                    self._check_heartbeat()
             if sup.pending is None and not self.stop_request.is_set():
                 return False
             return new or not self.lockstep or time.monotonic() - heard_s >= self.cfg.lockstep_wait_wall_s
@@ -269,8 +278,7 @@ class OffboardDaemon:
                 await changed.wait(remaining)
             else:
                 break
-            if not self.lockstep:
-                self._check_heartbeat()
+            self._check_heartbeat()
         if sup.pending is None:
             sup.pending = Stop(StopCause.SIGNAL)
         return sup.pending
@@ -280,15 +288,17 @@ class OffboardDaemon:
             raise DaemonError(Stop(StopCause.VEHICLE_SILENT, f"no HEARTBEAT for {hb_age:.1f} s"))
 
     def _heartbeat_age_s(self) -> float:
-        """Age of the target's latest HEARTBEAT, s. In lockstep on the vehicle's clock: its 1 Hz
-        HEARTBEAT is 1 Hz of simulated time, so a machine that runs the flight slower than real time
-        (a loaded CI runner) must not read the wall-clock gap as a silent vehicle; a vehicle that
-        stops sending frames altogether is the lockstep scheduler's ``lockstep_wait_wall_s``."""
-        if self.lockstep:
-            if self._heartbeat_vehicle_s is None:  # none since the connecting one: count from now
-                self._heartbeat_vehicle_s = self.vehicle_time_s
-            return self.vehicle_time_s - self._heartbeat_vehicle_s
-        return time.monotonic() - self.assembler.heartbeat.rx_time_s
+        """Age of the target's latest HEARTBEAT, s of wall time; in lockstep the smaller of that and its
+        age on the vehicle's clock. A machine that runs a lockstep flight slower than real time (a
+        loaded CI runner) can take more than ``heartbeat_lost_s`` of wall time for one simulated second
+        of the vehicle's 1 Hz HEARTBEAT: that is not a silent vehicle. (A vehicle that sends no frame at
+        all is the lockstep scheduler's ``lockstep_wait_wall_s``.)"""
+        wall_s = time.monotonic() - self.assembler.heartbeat.rx_time_s
+        if not self.lockstep:
+            return wall_s
+        if self._heartbeat_vehicle_s is None:  # none since the connecting one: count from now
+            self._heartbeat_vehicle_s = self.vehicle_time_s
+        return min(wall_s, self.vehicle_time_s - self._heartbeat_vehicle_s)
 
     async def _enter_offboard(self) -> None:
         """Into offboard control, once the start gate (if any) is open."""
@@ -369,10 +379,12 @@ class OffboardDaemon:
                     if watch in done:
                         stop = watch.result()
                         break
+                await _ended(seq)
                 await self._finish(stop)
             except (DaemonError, CommandTimeout) as exc:
                 error = exc
                 self.event(f"error: {exc}")
+                await _ended(seq)
                 if self.phase in (Phase.FLYING, Phase.ARMING, Phase.PREROLL):
                     with contextlib.suppress(DaemonError, CommandTimeout):
                         await self._finish(error_stop(exc))
