@@ -7,16 +7,26 @@ Shared by the paper's scenarios (:mod:`offboard.scenario`) and the daemon's sett
 from __future__ import annotations
 
 from offboard.conf import CONFIG_DIR, ConfigError, Layers
+from offboard.control.config import AUTOPILOT_VARIANT
 
-#: The controller variants, each a file ``config/controllers/<variant>.yaml``.
-VARIANTS = ("robust", "paper", "sbc", "pid")
+#: The controller variants, each a file ``config/controllers/<variant>.yaml``; ``autopilot`` is no law of this
+#: project but the autopilot's own position control (offboard/daemon/output.py, ``AutopilotOutput``).
+VARIANTS = ("robust", "paper", "sbc", "pid", AUTOPILOT_VARIANT)
+#: The variants that are a law of this project (what a simulation without an autopilot can fly).
+LAW_VARIANTS = ("robust", "paper", "sbc", "pid")
 
 
-def controller_layers(layers: Layers, variant: str, prefix: tuple[str, ...] = ("controller",)) -> None:
-    """Add ``config/controllers/defaults.yaml`` and the variant's file under *prefix*."""
-    if variant not in VARIANTS:
-        raise ConfigError(f"{layers.source_of('.'.join((*prefix, 'variant')))}: "
-                          f"{'.'.join((*prefix, 'variant'))}: unknown variant {variant!r}; "
-                          f"expected one of {list(VARIANTS)}")
+def controller_layers(layers: Layers, variant: str, prefix: tuple[str, ...] = ("controller",),
+                      variants: tuple[str, ...] = VARIANTS) -> None:
+    """Add ``config/controllers/defaults.yaml`` and the variant's file under *prefix*; *variants*: those allowed
+    (:data:`LAW_VARIANTS` where there is no autopilot to fly ``autopilot``: the paper's plant)."""
+    key = '.'.join((*prefix, 'variant'))
+    if variant in VARIANTS and variant not in variants:
+        raise ConfigError(f"{layers.source_of(key)}: {key}: {variant!r} is the autopilot's own position control, "
+                          f"and there is no autopilot here; expected one of {list(variants)} (fly 'autopilot' with "
+                          "offboard run, offboard hil run or offboard demo)")
+    if variant not in variants:
+        raise ConfigError(f"{layers.source_of(key)}: {key}: unknown variant {variant!r}; "
+                          f"expected one of {list(variants)}")
     layers.add_file(CONFIG_DIR / "controllers" / "defaults.yaml", prefix)
     layers.add_file(CONFIG_DIR / "controllers" / f"{variant}.yaml", prefix)

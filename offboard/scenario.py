@@ -12,7 +12,7 @@ from pathlib import Path
 
 from offboard.conf import CONFIG_DIR, ConfigError, Layers, bounds, build, read_yaml
 from offboard.control.config import ControllerConfig
-from offboard.controller_files import controller_layers
+from offboard.controller_files import LAW_VARIANTS, controller_layers
 from offboard.vehicle import VehicleParams, vehicle_file
 from sitl_mock.disturbances import DisturbanceSpec
 
@@ -76,7 +76,7 @@ def load_scenario(path: str | Path | None = None, sets: list[str] | tuple[str, .
         raise ConfigError(f"{raw.source_of('vehicle')}: vehicle: expected a vehicle name or file, got {vehicle!r}")
     variant = raw.get("controller.variant", "robust")
     layers = Layers()
-    controller_layers(layers, variant)
+    controller_layers(layers, variant, variants=LAW_VARIANTS)  # the paper's plant has no autopilot
     vfile = vehicle_file(vehicle)
     vdata = read_yaml(vfile)
     layers.add(vdata, str(vfile), ("plant",))

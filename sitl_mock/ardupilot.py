@@ -22,14 +22,19 @@ the behaviour of a real ArduCopter 4.7.0-dev SITL (``/work/shared/spec/autopilot
   flown by the internal altitude controller) unless GUID_OPTIONS bit 3 (8) makes it thrust;
 * GUID_TIMEOUT (min 0.1 s) after the last attitude target: level at the current yaw, zero rates,
   climb rate 0 (hold altitude), back to climb-rate semantics — staying in GUIDED, no failsafe;
+* SET_POSITION_TARGET_LOCAL_NED in GUIDED: position, velocity and acceleration (feed-forward) targets
+  flown by the internal position controller — never from the ground (``is_disarmed_or_landed``: a
+  position target on the ground leaves the motors at ground idle); after GUID_TIMEOUT without a new one,
+  the velocity and acceleration targets are zeroed and the position held;
 * NAV_TAKEOFF works in GUIDED only, armed; the climb starts ``takeoff_spool_s`` after the ACK and a
-  setpoint cancels it; LAND descends at LAND_SPEED and disarms on touchdown; DISARM_DELAY disarms a
-  vehicle that sits armed on the ground.
+  setpoint cancels it (before the lift-off, that leaves the vehicle on the ground); LAND descends at
+  LAND_SPEED and disarms on touchdown; DISARM_DELAY disarms a vehicle that sits armed on the ground.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from typing import ClassVar
 
 from offboard.mavlink.dialect import mavlink
@@ -44,6 +49,7 @@ from sitl_mock.autopilot import (
     Autopilot,
     Msg,
     ParamSpec,
+    PositionSetpoint,
 )
 from sitl_mock.config import MockConfig
 from sitl_mock.guidance import IDLE, ZERO3, Command, Quat, Vec3, level_quat, yaw_ned_of
@@ -441,8 +447,8 @@ class ArduPilot(Autopilot):
             cmd = self._fly_angle(t_us)
         elif self.mode in _GUIDED and self.guided_sub == "takeoff":
             cmd = self._fly_takeoff(t_us)
-        elif self._task == "setpoint" and self.setpoint is not None:
-            cmd = self.fly_setpoint(t_us, self.setpoint)
+        elif self._task == "setpoint" and isinstance(self.setpoint, PositionSetpoint):
+            cmd = self._fly_guided_target(t_us, self.setpoint)
         else:
             speed = float(self.param("LAND_SPEED")) / 100.0 if self.mode in ("LAND", "RTL") else 0.0
             cmd = self.fly_task(t_us, descend_m_s=speed, return_alt_m=float(self.param("RTL_ALT")) / 100.0)
@@ -489,6 +495,19 @@ class ArduPilot(Autopilot):
         self._z_target += climb_down * self.veh.dt_us * 1e-6
         self._z_target = min(self._z_target, 0.0)
         return self.guidance.climb_thrust(t_us, self.nav, self._z_target, climb_down), rates
+
+    def _fly_guided_target(self, t_us: int, sp: PositionSetpoint) -> Command:
+        """``ModeGuided::posvelaccel_control_run`` / ``velaccel_control_run``: on the ground
+        (``is_disarmed_or_landed``: ``land_complete``) the motors stay at ground idle
+        (``make_safe_ground_handling``) — a position target does not take off; MAV_CMD_NAV_TAKEOFF does —;
+        GUID_TIMEOUT after the last target the velocity and acceleration targets are zeroed (the position
+        target is kept) and the yaw rate stops."""
+        if self.phys.landed:
+            return IDLE
+        t_last = self.setpoint_t_us
+        if t_last is not None and t_us - t_last > round(max(float(self.param("GUID_TIMEOUT")), 0.1) * 1e6):
+            sp = replace(sp, vel_ned_m_s=ZERO3, acc_ned_m_s2=ZERO3, yaw_rate_ned_rad_s=0.0)
+        return self.fly_setpoint(t_us, sp)
 
     def _accel_max(self) -> Vec3:
         """ATC_ACCEL_R/P/Y_MAX, cdeg/s² → rad/s² (0: no limit)."""

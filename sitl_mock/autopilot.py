@@ -70,6 +70,8 @@ class PositionSetpoint:
     vel_ned_m_s: Vec3
     yaw_ned_rad: float | None
     yaw_rate_ned_rad_s: float
+    #: Acceleration feed-forward NED m/s² (zero when the type_mask ignores it).
+    acc_ned_m_s2: Vec3 = ZERO3
 
 
 Setpoint = AttitudeSetpoint | PositionSetpoint
@@ -290,34 +292,43 @@ class Autopilot:
         return AttitudeSetpoint(rates, q, thrust, mask)
 
     def parse_position_target(self, msg: Msg) -> PositionSetpoint | None:
-        """Validate SET_POSITION_TARGET_LOCAL_NED: position (with optional velocity feed-forward)
-        or velocity only, in MAV_FRAME_LOCAL_NED; acceleration/force targets are not supported."""
+        """Validate SET_POSITION_TARGET_LOCAL_NED in MAV_FRAME_LOCAL_NED: a position and / or a velocity
+        (each group all three axes or none), with an optional acceleration feed-forward (all three or
+        none; MAVSDK's position-velocity-acceleration setpoint uses all of them). A force
+        (FORCE_SET with the acceleration used) is refused, as PX4 (``mavlink_receiver.cpp``: "force not
+        supported") and ArduCopter (``GCS_MAVLink_Copter.cpp``: GUIDED reset) refuse it; acceleration-only
+        targets are not supported by the mock."""
         if int(msg.coordinate_frame) != mavlink.MAV_FRAME_LOCAL_NED:
             self.counters.ignore("unsupported frame")
             return None
         mask = int(msg.type_mask)
         pos_used = (mask & POS_IGNORE) == 0
         vel_used = (mask & VEL_IGNORE) == 0
+        acc_used = (mask & ACC_IGNORE) == 0
         if (mask & POS_IGNORE) not in (0, POS_IGNORE) or (mask & VEL_IGNORE) not in (0, VEL_IGNORE) \
-                or not (pos_used or vel_used) or (mask & ACC_IGNORE) != ACC_IGNORE or mask & FORCE_SET:
+                or (mask & ACC_IGNORE) not in (0, ACC_IGNORE) or not (pos_used or vel_used) \
+                or (acc_used and mask & FORCE_SET):
             self.counters.ignore("unsupported type_mask")
             return None
         pos = (float(msg.x), float(msg.y), float(msg.z))
         vel = (float(msg.vx), float(msg.vy), float(msg.vz))
+        acc = (float(msg.afx), float(msg.afy), float(msg.afz))
         yaw = None if mask & YAW_IGNORE else float(msg.yaw)
         yaw_rate = 0.0 if mask & YAW_RATE_IGNORE_PT else float(msg.yaw_rate)
-        check = [*(pos if pos_used else ()), *(vel if vel_used else ()), *(() if yaw is None else (yaw,)), yaw_rate]
+        check = [*(pos if pos_used else ()), *(vel if vel_used else ()), *(acc if acc_used else ()),
+                 *(() if yaw is None else (yaw,)), yaw_rate]
         if not _finite(*check):
             self.counters.ignore("non-finite position target")
             return None
-        return PositionSetpoint(pos if pos_used else (None, None, None), vel if vel_used else ZERO3, yaw, yaw_rate)
+        return PositionSetpoint(pos if pos_used else (None, None, None), vel if vel_used else ZERO3, yaw, yaw_rate,
+                                acc if acc_used else ZERO3)
 
     def fly_setpoint(self, t_us: int, sp: Setpoint, thrust_default: float = 0.0) -> Command:
         """Fly an offboard setpoint: rates + thrust straight to the rate loop, an attitude through
         the attitude P loop, a position/velocity through the internal position controller."""
         if isinstance(sp, PositionSetpoint):
             return self.guidance.track(t_us, self.nav, sp.pos_ned_m, sp.vel_ned_m_s, sp.yaw_ned_rad,
-                                       sp.yaw_rate_ned_rad_s)
+                                       sp.yaw_rate_ned_rad_s, sp.acc_ned_m_s2)
         thrust = thrust_default if sp.thrust is None else sp.thrust
         if sp.q_ned_frd is None:
             return thrust, sp.rates_frd_rad_s

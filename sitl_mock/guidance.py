@@ -69,8 +69,10 @@ class Guidance:
         return True
 
     def track(self, t_us: int, phys: Multirotor, pos_ned_m: tuple[float | None, float | None, float | None],
-              vel_ned_m_s: Vec3 = ZERO3, yaw_ned_rad: float | None = None, yaw_rate_ned_rad_s: float = 0.0) -> Command:
-        """Fly to *pos_ned_m* with velocity feed-forward *vel_ned_m_s* (PX4 PositionControl).
+              vel_ned_m_s: Vec3 = ZERO3, yaw_ned_rad: float | None = None, yaw_rate_ned_rad_s: float = 0.0,
+              acc_ned_m_s2: Vec3 = ZERO3) -> Command:
+        """Fly to *pos_ned_m* with velocity feed-forward *vel_ned_m_s* and acceleration feed-forward
+        *acc_ned_m_s2* (PX4 PositionControl).
 
         A ``None`` position component follows the vehicle (pure velocity control on that axis); a
         ``None`` yaw keeps the current heading.
@@ -82,7 +84,7 @@ class Guidance:
         yaw = yaw_ned_of(q) if yaw_ned_rad is None else yaw_ned_rad
         vel = phys.vel_ned_m_s
         vel_sp = self._pos.velocity_setpoint(phys.pos_ned_m, vel, pos_ned_m, vel_ned_m_s, dt)
-        thr = self._pos.update(vel, phys.accel_ned_m_s2, vel_sp, dt)
+        thr = self._pos.update(vel, phys.accel_ned_m_s2, vel_sp, dt, acc_ned_m_s2)
         q_sp = bodyz_to_attitude((-thr[0], -thr[1], -thr[2]), yaw)
         thrust = math.sqrt(thr[0] * thr[0] + thr[1] * thr[1] + thr[2] * thr[2])
         self._cached = (thrust, self._att.update(q, q_sp, yaw_rate_ned_rad_s))

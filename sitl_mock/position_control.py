@@ -15,15 +15,17 @@ Sources (PX4-Autopilot): ``src/modules/mc_pos_control/PositionControl/PositionCo
 ``setProportionalGain``). Per position step, with h the hover thrust (MPC_THR_HOVER / the estimate):
 
     v_sp  = K_p ⊙ (p_sp − p) + v_ff     (xy: constrainXY to v_max,xy;  −v_max,up ≤ v_sp,z ≤ v_max,dn)
-    a_sp  = K_v ⊙ (v_sp − v) + ∫ − K_d ⊙ v̇            (m/s², NED; ∫_z clamped to ±g)
+    a_sp  = a_ff + K_v ⊙ (v_sp − v) + ∫ − K_d ⊙ v̇       (m/s², NED; ∫_z clamped to ±g)
     b_z   = normalize(−a_x, −a_y, g)  tilt-limited to MPC_TILTMAX_AIR   (MPC_ACC_DECOUPLE = 1)
     T     = min((a_z h/g − h) / (b_z · e_z), −T_min) · b_z    (normalized thrust vector, NED)
 
 then the vertical thrust is saturated keeping MPC_THR_XY_MARG for the horizontal, the horizontal
 is saturated to what is left, the z integrator stops while the thrust sits at a limit, and the xy
-integrator gets PX4's tracking anti-windup (gain 2 / K_v,xy). The attitude setpoint is b_z with the
-yaw setpoint (``bodyzToAttitude``), thrust |T|; the attitude law is P on the error quaternion with
-roll/pitch prioritized (the yaw part weighted by MC_YAW_WEIGHT, its gain divided by it), plus the
+integrator gets PX4's tracking anti-windup (gain 2 / K_v,xy). a_ff is the setpoint's acceleration
+feed-forward (``_velocityControl``: ``addIfNotNanVector3f(_acc_sp, acc_sp_velocity)``: the velocity PID
+is added to the trajectory setpoint's acceleration; zero when a setpoint has none). The attitude
+setpoint is b_z with the yaw setpoint (``bodyzToAttitude``), thrust |T|; the attitude law is P on the
+error quaternion with roll/pitch prioritized (the yaw part weighted by MC_YAW_WEIGHT, its gain divided by it), plus the
 yaw-rate feed-forward about the world z axis, limited per axis (MC_*RATE_MAX).
 
 Differences from PX4, on purpose: the state is the true one (the estimator model, if any, sits
@@ -287,9 +289,11 @@ class PositionControl:
         vz = _clamp(vp[2] + vel_ff_ned_m_s[2], -cfg.max_vel_up_m_s, cfg.max_vel_down_m_s)
         return self._slew((vx, vy, vz), vel_ned_m_s, dt_s)
 
-    def update(self, vel_ned_m_s: Vec3, acc_ned_m_s2: Vec3, vel_sp_ned_m_s: Vec3, dt_s: float) -> Vec3:
+    def update(self, vel_ned_m_s: Vec3, acc_ned_m_s2: Vec3, vel_sp_ned_m_s: Vec3, dt_s: float,
+               acc_ff_ned_m_s2: Vec3 = (0.0, 0.0, 0.0)) -> Vec3:
         """``_velocityControl`` + ``_accelerationControl``: the thrust vector (NED, normalized; its
-        length is the collective thrust, it points up: z < 0)."""
+        length is the collective thrust, it points up: z < 0). *acc_ned_m_s2*: the measured
+        acceleration (the D term); *acc_ff_ned_m_s2*: the setpoint's acceleration feed-forward."""
         cfg, h = self.cfg, self.hover_thrust
         vi = self._vel_int
         vi[2] = _clamp(vi[2], -ONE_G, ONE_G)
@@ -297,7 +301,7 @@ class PositionControl:
         ki = (cfg.vel_i_xy, cfg.vel_i_xy, cfg.vel_i_z)
         kd = (cfg.vel_d_xy, cfg.vel_d_xy, cfg.vel_d_z)
         err = [vel_sp_ned_m_s[i] - vel_ned_m_s[i] for i in range(3)]
-        acc = [kp[i] * err[i] + vi[i] - kd[i] * acc_ned_m_s2[i] for i in range(3)]
+        acc = [acc_ff_ned_m_s2[i] + kp[i] * err[i] + vi[i] - kd[i] * acc_ned_m_s2[i] for i in range(3)]
         # _accelerationControl with MPC_ACC_DECOUPLE = 1: attitude from the horizontal part only.
         bz = limit_tilt(_unit((-acc[0], -acc[1], ONE_G)), self._tilt_rad)
         thrust_ned_z = acc[2] * (h / ONE_G) - h

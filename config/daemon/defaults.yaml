@@ -34,6 +34,8 @@ daemon:
     max_acc_down_m_s2: 3.0       # (MPC_ACC_DOWN_MAX)
     max_yaw_rate_rad_s: 0.785    # 45 deg/s (MPC_YAWRAUTO_MAX)
     max_yaw_acc_rad_s2: 1.047    # 60 deg/s^2 (MPC_YAWRAUTO_ACC)
+  position_target:               # --controller autopilot: the autopilot's own position control flies the reference (docs/daemon.md)
+    rate_hz: 50.0                # SET_POSITION_TARGET_LOCAL_NED (position + velocity + acceleration + yaw) per second
   reference_stream:              # offboard run --reference URL: a planner's SET_POSITION_TARGET_LOCAL_NED (docs/reference-stream.md)
     timeout_s: 0.5               # no target for this long (vehicle time): hold the last received position
     extrapolate_s: 0.1           # between targets, move on with their velocity/acceleration at most this long

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Final, Literal
 
 from offboard.conf import bounds
 from offboard.vehicle import VehicleParams
@@ -17,7 +17,10 @@ from offboard.vehicle import VehicleParams
 #: The six second-order channels of the paper (eq. 4), in the paper's frame (ENU world, ZYX Euler).
 CHANNELS = ("x", "y", "z", "roll", "pitch", "yaw")
 
-Variant = Literal["robust", "paper", "sbc", "pid"]
+#: ``autopilot``: no law of this project — the autopilot's own position control flies the reference (the daemon's
+#: AutopilotOutput); :func:`offboard.control.factory.make_controller` refuses it.
+Variant = Literal["robust", "paper", "sbc", "pid", "autopilot"]
+AUTOPILOT_VARIANT: Final = "autopilot"
 
 
 @dataclass(frozen=True, slots=True)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Protocol
 
-from offboard.control.config import ControllerConfig
+from offboard.control.config import AUTOPILOT_VARIANT, ControllerConfig
 from offboard.control.ndo_sbc import NdoSbcController, OutputMode
 from offboard.control.pid import CascadedPid
 from offboard.control.types import ControlOutput, Reference, VehicleState
@@ -22,7 +22,15 @@ class Controller(Protocol):
     def reset(self) -> None: ...
 
 
+class NoLawError(ValueError):
+    """``controller.variant: autopilot`` names the autopilot's own position control: there is no law to build."""
+
+
 def make_controller(cfg: ControllerConfig, output: OutputMode = "torque") -> Controller:
+    if cfg.variant == AUTOPILOT_VARIANT:
+        raise NoLawError("controller.variant 'autopilot' is the autopilot's own position control, not a law of this "
+                         "project: it flies only against an autopilot (offboard run, offboard hil run, offboard demo), "
+                         "never in a simulation or a replay of the law")
     if cfg.variant == "pid":
         return CascadedPid(cfg, output)
     return NdoSbcController(cfg, output)

@@ -47,6 +47,15 @@ class ReferenceStreamConfig:
 
 
 @dataclass(frozen=True)
+class PositionTargetConfig:
+    """The autopilot's own position control (``controller.variant: autopilot``): its SET_POSITION_TARGET_LOCAL_NED
+    stream (offboard/daemon/position_target.py)."""
+
+    #: Targets sent per second of vehicle time (at most one per loop tick; PX4 needs > 2 Hz to keep OFFBOARD).
+    rate_hz: float = field(default=50.0, metadata=bounds(gt=2, le=1000))
+
+
+@dataclass(frozen=True)
 class DaemonConfig:
     rate_hz: float = field(metadata=bounds(gt=0, le=1000))
     telemetry_rate_hz: float | None = field(metadata=bounds(gt=0, le=1000))
@@ -83,6 +92,8 @@ class DaemonConfig:
     limits: MotionLimits | None = None
     #: A live reference stream's timing (``offboard run --reference``).
     reference_stream: ReferenceStreamConfig = field(default_factory=ReferenceStreamConfig)
+    #: The autopilot's own position control's stream (``controller.variant: autopilot``).
+    position_target: PositionTargetConfig = field(default_factory=PositionTargetConfig)
 
 
 @dataclass(frozen=True)

@@ -39,7 +39,7 @@ from offboard.daemon.legs import Leg, SourceLeg, TakeoffLeg
 from offboard.daemon.link import CommandTimeout, VehicleLink
 from offboard.daemon.mission import Mission, MissionRunner
 from offboard.daemon.outcome import DaemonResult, FlightRecord, LinkCounters, Phase, Stop, StopCause
-from offboard.daemon.output import LawOutput, OutputStage
+from offboard.daemon.output import OutputStage, make_output
 from offboard.daemon.schedulers import LoopStats, Trigger, make_scheduler, sample_key
 from offboard.daemon.sequencing import AutopilotSequencer, Changed, DaemonError, HandoverNotConfirmed, Waits, error_stop
 from offboard.daemon.state import StateAssembler
@@ -61,7 +61,8 @@ class OffboardDaemon:
     *takeoff*: False to fly the mission from where the vehicle is. *legs*: what to fly instead of the
     take-off and the mission (the mission still says whether to land at the end); *after_last_leg*: end
     the flight when they are done, or hold. *output*: the output stage (default: the law →
-    SET_ATTITUDE_TARGET)."""
+    SET_ATTITUDE_TARGET; :func:`~offboard.daemon.output.make_output` of the settings: the autopilot's own
+    position control → SET_POSITION_TARGET_LOCAL_NED for ``controller.variant: autopilot``)."""
 
     def __init__(self, settings: DaemonSettings, mission: Mission | None, url: str, *, lockstep: bool = False,
                  stop: asyncio.Event | None = None, remotes: tuple[tuple[str, int], ...] = (),
@@ -76,8 +77,9 @@ class OffboardDaemon:
         self.stop_request = stop or asyncio.Event()
         self.period_s = 1.0 / cfg.rate_hz
         self.assembler = StateAssembler(loop_rate_hz=cfg.rate_hz)
-        self.output: OutputStage = output or LawOutput(settings.controller,
-                                                       ardupilot_angle_boost=cfg.ardupilot_angle_boost)
+        self.output: OutputStage = output or make_output(settings)
+        #: Vehicle time of the last setpoint sent (the output stage's send_period_s paces the stream).
+        self._sent_s = -math.inf
         self.runner = MissionRunner(mission, limits=Limits.from_settings(settings)) if mission is not None else None
         if legs is None:
             if self.runner is None:
@@ -198,11 +200,18 @@ class OffboardDaemon:
 
     def _send(self, t_s: float) -> bool:
         sup = self.supervisor
-        if not sup.streaming:
+        sp = sup.setpoint
+        if not sup.streaming or sp is None:
             return False
+        # A stage that streams slower than the loop (the autopilot's own position control: 50 Hz) sends on the
+        # first tick at least its period after the last send (half a tick of slack: ticks are on a grid); a
+        # vehicle clock that went back (a reboot) does not hold the stream back.
+        period = self.output.send_period_s
+        if period > 0.0 and 0.0 <= t_s - self._sent_s < period - 0.5 * self.period_s:
+            return False
+        self._sent_s = t_s
         conn = self.link.conn
         boot_ms = round(t_s * 1e3)
-        sp = sup.setpoint
         frame = conn.send(self.output.encode(conn.mav, sp, self.link.target_system or 0, 1, boot_ms))
         if self.recorder is not None:
             self.output.record_setpoint(self.recorder, t_s, sp, boot_ms)

@@ -56,6 +56,8 @@ class StopCause(StrEnum):
     CONTROLLER = "controller"
     REBOOTED = "rebooted"
     TAKEOFF_TIMEOUT = "takeoff_timeout"
+    #: The autopilot refused its own take-off (ArduCopter's NAV_TAKEOFF, for its own position control).
+    TAKEOFF_REFUSED = "takeoff_refused"
     #: A leg's reference could not be made from where the flight got to (a mission segment that cannot be
     #: planned from its real start, e.g. it would leave the geofence).
     REFERENCE_FAILED = "reference_failed"
@@ -99,6 +101,7 @@ STOP_CAUSES: dict[StopCause, tuple[StopKind, str]] = {
     _C.CONTROLLER: (_K.FAILED, "controller: {detail}"),
     _C.REBOOTED: (_K.FAILED, "vehicle rebooted (timestamps went back)"),
     _C.TAKEOFF_TIMEOUT: (_K.FAILED, "take-off did not reach {detail}"),
+    _C.TAKEOFF_REFUSED: (_K.FAILED, "the autopilot refused the take-off ({detail})"),
     _C.REFERENCE_FAILED: (_K.FAILED, "no reference to fly: {detail}"),
     _C.NO_STATE: (_K.FAILED, "no state"),
     _C.VEHICLE_SILENT: (_K.FAILED, "the vehicle stopped answering ({detail})"),

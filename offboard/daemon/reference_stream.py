@@ -82,7 +82,7 @@ class StreamedTarget:
     time_boot_ms: int
 
 
-def _over_limits(vel_enu: Vec3 | None, acc_enu: Vec3 | None, limits: Limits) -> bool:
+def over_limits(vel_enu: Vec3 | None, acc_enu: Vec3 | None, limits: Limits) -> bool:
     """A velocity or acceleration (ENU) past what a reference may ask for (:class:`Limits`: horizontal
     and vertical apart, the horizontal acceleration also bounded by the tilt limit)."""
     slack = 1.0 + CHECK_TOLERANCE
@@ -123,7 +123,7 @@ def decode_target(msg: Any, limits: Limits, our_system: int | None = None,
         return Refusal.NON_FINITE
     if not limits.inside(frames.ned_to_enu(pos)):
         return Refusal.GEOFENCE
-    if _over_limits(None if vel is None else frames.ned_to_enu(vel), None if acc is None else frames.ned_to_enu(acc),
+    if over_limits(None if vel is None else frames.ned_to_enu(vel), None if acc is None else frames.ned_to_enu(acc),
                     limits):
         return Refusal.LIMITS
     return StreamedTarget(pos, vel, acc, yaw, yaw_rate, int(msg.time_boot_ms))

@@ -5,7 +5,10 @@ streams idle setpoints all along): SET_MESSAGE_INTERVAL for ATTITUDE and LOCAL_P
 rate and EXTENDED_SYS_STATE at 5 Hz; a complete estimate; ``stream_preroll_s`` of vehicle time; then
 **PX4**: DO_SET_MODE OFFBOARD, arm; **ArduPilot**: GUID_OPTIONS bit 3 (thrust as thrust) set and read
 back, GUIDED, arm — retried while it refuses, for ``arm_timeout_s``. Each mode change is confirmed in the
-HEARTBEAT (the state assembler takes the change asked for from one HEARTBEAT).
+HEARTBEAT (the state assembler takes the change asked for from one HEARTBEAT). An output stage that streams
+position targets (the autopilot's own position control) needs no GUID_OPTIONS, and on ArduPilot it needs
+the autopilot's own take-off (:meth:`AutopilotSequencer.autopilot_takeoff`: GUIDED does not leave the ground
+on position targets).
 
 **The hand-over** (:meth:`AutopilotSequencer.hand_over`): the plan's mode (PX4's land by
 MAV_CMD_NAV_LAND, every other by DO_SET_MODE, 3 tries), the fallback (Land) if it is not confirmed; after
@@ -34,6 +37,9 @@ from offboard.daemon.supervisor import FlightSupervisor, HandoverPlan
 MAV_CMD_COMPONENT_ARM_DISARM = 400
 MAV_CMD_DO_SET_MODE = 176
 MAV_CMD_NAV_LAND = 21
+MAV_CMD_NAV_TAKEOFF = 22
+MAV_LANDED_STATE_IN_AIR = 2
+MAV_LANDED_STATE_TAKEOFF = 3
 MSG_ATTITUDE = 30
 MSG_LOCAL_POSITION_NED = 32
 MSG_EXTENDED_SYS_STATE = 245
@@ -227,6 +233,27 @@ class AutopilotSequencer:
                 raise DaemonError(Stop(StopCause.GUID_OPTIONS_REJECTED, f"{got:g}"))
             return got
 
+    async def autopilot_takeoff(self) -> None:
+        """ArduPilot, the autopilot's own position control: MAV_CMD_NAV_TAKEOFF to ``takeoff_altitude_m`` (param7,
+        m above home: ``GCS_MAVLink_Copter.cpp``, ``handle_MAV_CMD_NAV_TAKEOFF``), then wait — streaming
+        nothing — until the vehicle reports itself off the ground (EXTENDED_SYS_STATE TAKEOFF or IN_AIR).
+        ArduCopter's GUIDED flies position targets only once ``land_complete`` is clear
+        (``ModeGuided::posvelaccel_control_run``: ``is_disarmed_or_landed`` holds the motors at ground idle), and
+        a target sent before its spool-up ends cancels the take-off (``set_destination_posvelaccel`` leaves the
+        TakeOff sub-mode) and leaves it on the ground."""
+        alt = self.cfg.takeoff_altitude_m
+        # param3 0 (horizontal navigation), param4-6 yaw / latitude / longitude unused by ArduCopter's take-off
+        result = await self.link.command(MAV_CMD_NAV_TAKEOFF, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, alt)
+        if result != ACCEPTED:
+            raise DaemonError(Stop(StopCause.TAKEOFF_REFUSED, f"NAV_TAKEOFF to {alt:g} m: result {result}"))
+        self.event(f"NAV_TAKEOFF to {alt:g} m accepted; waiting for the lift-off")
+        a = self.vehicle
+        airborne = (MAV_LANDED_STATE_TAKEOFF, MAV_LANDED_STATE_IN_AIR)
+        if not await self.waits.until(lambda: a.landed_state in airborne, self.cfg.takeoff_timeout_s):
+            raise DaemonError(Stop(StopCause.TAKEOFF_TIMEOUT, f"the lift-off within {self.cfg.takeoff_timeout_s:g} s "
+                                                              "of NAV_TAKEOFF"))
+        self.event("off the ground (the autopilot's take-off)")
+
     async def enter_offboard(self) -> None:
         """Bring the vehicle into offboard control (runs beside the loop, which is streaming); the
         supervisor's phases follow (``preroll``, ``arming``, ``flying``)."""
@@ -239,7 +266,7 @@ class AutopilotSequencer:
         # counts vehicle time, in lockstep as on a real link.
         await self.vehicle_clock.sleep_until(sup.vehicle_time_s + self.cfg.stream_preroll_s)
         sup.enter(Phase.ARMING)
-        if self.kind == "ardupilot":
+        if self.kind == "ardupilot" and sup.output.needs_guid_thrust:
             got = await self.set_guid_options()
             self.guid_options = int(got)
             self.event(f"GUID_OPTIONS = {int(got)}")
@@ -248,6 +275,8 @@ class AutopilotSequencer:
         await self.arm()
         if not await self.await_mode(modes.offboard, armed=True):
             raise DaemonError(Stop(StopCause.NOT_ARMED, modes.offboard))
+        if sup.output.needs_autopilot_takeoff and sup.phase is Phase.ARMING:
+            await self.autopilot_takeoff()
         if sup.phase is Phase.ARMING:  # not if the law was stopped meanwhile (a signal while arming)
             sup.start_offboard()
 

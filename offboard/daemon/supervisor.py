@@ -99,7 +99,8 @@ class FlightSupervisor:
         self.phases: list[tuple[float, Phase]] = [(0.0, Phase.CONNECT)]
         #: Modes the vehicle reported, in order (each change once).
         self.modes: list[str] = []
-        self.setpoint: Setpoint = output.idle
+        #: The setpoint to stream (None: nothing to send, e.g. an autopilot stage before offboard control).
+        self.setpoint: Setpoint | None = output.idle
         self.streaming = True
         #: The newest reason the law must stop (set by a tick; the daemon takes it: :meth:`law_stopped`).
         self.pending: Stop | None = None
@@ -287,7 +288,7 @@ class FlightSupervisor:
         self.pending = stop
         self.streaming = False
 
-    def _law_step(self, t_s: float, rx_now_s: float | None) -> tuple[Setpoint, Stop | None]:
+    def _law_step(self, t_s: float, rx_now_s: float | None) -> tuple[Setpoint | None, Stop | None]:
         """One step of the law: the setpoint (the previous one if there is none to send) and the reason
         the law must stop, if any (the last one found, as they are checked in order)."""
         a = self.vehicle

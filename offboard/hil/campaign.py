@@ -343,6 +343,7 @@ def overrides(params: dict[str, float], nom: Nominal, seed: int) -> tuple[dict[s
 def _check_ranges(spec: CampaignSpec) -> None:
     """Each sampled parameter at its low and its high end must give a mock, daemon and controller that build."""
     from offboard.control import make_controller
+    from offboard.control.config import AUTOPILOT_VARIANT
     from offboard.daemon.config import load_daemon_settings
     from sitl_mock.config import load_mock_config
 
@@ -358,7 +359,8 @@ def _check_ranges(spec: CampaignSpec) -> None:
                 load_mock_config(spec.personality, overrides=[(sc.mock, sc.path), (mock, f"sample.{name}.{end}")])
                 settings = load_daemon_settings(overrides=[*offboard_layers(sc, spec.controller),
                                                            (offb, f"sample.{name}.{end}")])
-                make_controller(settings.controller, output="rates")
+                if settings.controller.variant != AUTOPILOT_VARIANT:  # the autopilot's own control: no law to build
+                    make_controller(settings.controller, output="rates")
             except (ConfigError, ValueError) as exc:
                 raise _err(Path(spec.path), f"sample.{name}.{end}",
                            f"{name} = {getattr(d, end):g} gives no valid vehicle / controller: {exc}") from None

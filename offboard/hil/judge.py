@@ -66,13 +66,20 @@ def _series(path: Path) -> tuple[dict[str, np.ndarray], McapRecording]:
     """The recording's per-step series (:func:`offboard.recording.series.recording_series`) with the columns of
     the daemon's live record that the recording holds elsewhere: the mission's reference (``target_*``), and
     ``flying`` (the phase of the tick each step belongs to: the law also holds the point while a hand-over is
-    negotiated, and those steps are not the flight's)."""
+    negotiated, and those steps are not the flight's). A flight of the autopilot's own position control has
+    its steps' references (``/control/reference``) and no law columns: those are NaN, as in its live record."""
     series, rec = recording_series(path)
-    if not series or "u1_n" not in series:
-        raise LogError(f"{path}: no /control/signals: the law never flew in this recording")
+    law = "u1_n" in series
+    if not series or (not law and next(iter(rec.messages(("/control/reference",))), None) is None):
+        raise LogError(f"{path}: no /control/signals nor /control/reference: nothing flew in this recording")
+    if not law:
+        from offboard.daemon.output import LAW_COLUMNS
+
+        n = len(series["t_s"])
+        series.update({k: np.full(n, np.nan) for k in LAW_COLUMNS})
     cols: dict[str, list[float]] = {"target_x": [], "target_y": [], "target_z": [], "target_yaw": [], "flying": []}
     phase = ""
-    for m in rec.messages(("/daemon/tick", "/control/signals")):
+    for m in rec.messages(("/daemon/tick", "/control/signals" if law else "/control/reference")):
         if m.topic == "/daemon/tick":
             phase = str(m.data.get("phase", ""))
             continue
@@ -193,7 +200,7 @@ def judge_recording(path: str | Path, scenario: str, kind: str | None = None,
     for target *kind* (default: ``mock`` for a recording of the bundled mock, the recording's ``target_kind``,
     else ``sitl``)."""
     from offboard.demo import true_disturbance
-    from offboard.hil.runner import _plain, flight_metrics_of, inject_record_of, judge
+    from offboard.hil.runner import _plain, flight_metrics_of, inject_record_of, judge, not_judged
 
     p = Path(path)
     (sc_path,) = find_scenarios([scenario])
@@ -238,6 +245,7 @@ def judge_recording(path: str | Path, scenario: str, kind: str | None = None,
     checks = judge(sc, m)
     failures = [c for c in checks if not c["passed"]]
     res.update(status="passed" if not failures else "failed", checks=checks, failures=failures, notes=notes,
+               not_judged=not_judged(sc, m),
                judged_as={"target_kind": kind, "autopilot": autopilot, "settle_tol_m": sc.settle_tol_m,
                           "settle_why": sc.settle_why},
                metrics=_plain({k: v for k, v in m.items() if k != "events"}), events=m.get("events", []))

@@ -15,6 +15,8 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 from typing import Any
 
+from offboard.control.config import AUTOPILOT_VARIANT
+
 DEG = 180.0 / math.pi
 
 
@@ -78,6 +80,7 @@ def write_junit(results: list[dict[str, Any]], out: Path, suite: str = "offboard
             e = ET.SubElement(tc, "error", type="error", message=r.get("error", ""))
             e.text = r.get("traceback", "")
         out_lines = [c["message"] for c in r.get("checks", [])]
+        out_lines += [f"not judged: {c['criterion']} ({c['reason']})" for c in r.get("not_judged", [])]
         if out_lines:
             ET.SubElement(tc, "system-out").text = "\n".join(out_lines)
     path = out / "junit.xml"
@@ -131,7 +134,13 @@ def write_report(results: list[dict[str, Any]], out: Path, meta: dict[str, Any],
     lines.append("")
     lines.append("RMS hover error of the worst hover segment (last 10 s of each hold); "
                  "figure-eight: RMS tracking error against r(t) after half a lap; a planned trajectory (goto, "
-                 "circle, waypoints, file): over the whole segment.")
+                 "circle, waypoints, file): over the whole segment; a disturbance through the simulator's "
+                 "parameters: the peak error in the 10 s after it, then the steady RMS.")
+    if AUTOPILOT_VARIANT in controllers:
+        lines += ["", f"`{AUTOPILOT_VARIANT}`: the autopilot's own position control flew the same mission (the "
+                      "reference streamed as SET_POSITION_TARGET_LOCAL_NED: position, velocity, acceleration, yaw), "
+                      "judged on the same position metrics; criteria on what only a law of this project has (its "
+                      "thrust and body-rate commands, its observer) are not judged."]
     lines.append("")
     lines.append("| scenario | " + " | ".join(controllers) + " |")
     lines.append("|---|" + "---|" * len(controllers))
@@ -146,7 +155,10 @@ def write_report(results: list[dict[str, Any]], out: Path, meta: dict[str, Any],
             if r["status"] == "not_applicable":
                 cells.append("**N/A**")
                 continue
-            if m.get("tracking_rms_error_steady_m") is not None:
+            if m.get("inject_peak_error_m") is not None:
+                key = (f"peak {_num(m.get('inject_peak_error_m'), 1e3, 1)} mm, then "
+                       f"{_num(m.get('inject_steady_rms_m'), 1e3, 1)} mm")
+            elif m.get("tracking_rms_error_steady_m") is not None:
                 key = f"track {_num(m.get('tracking_rms_error_steady_m'), 1e3, 1)} mm"
             elif m.get("hover_rms_error_worst_m") is not None:
                 key = f"{_num(m.get('hover_rms_error_worst_m'), 1e3, 1)} mm"
@@ -210,6 +222,8 @@ def write_report(results: list[dict[str, Any]], out: Path, meta: dict[str, Any],
             lines.append("")
         for c in r.get("checks", []):
             lines.append(f"- {'✔' if c['passed'] else '✘'} `{c['message']}` — {c['why']}")
+        for c in r.get("not_judged", []):
+            lines.append(f"- not judged: `{c['criterion']}` — {c['reason']}")
         for text in (m.get("injection") or {}).get("log", []):
             lines.append(f"- {text}")
         by_why: dict[str, list[str]] = {}

@@ -41,6 +41,7 @@ from typing import Any
 import numpy as np
 
 from offboard.conf import ConfigError
+from offboard.control.config import AUTOPILOT_VARIANT
 from offboard.daemon.mission import Figure8, Hover, Mission, mission_to_json
 from offboard.daemon.outcome import DaemonResult, StopCause
 from offboard.hil.inject import STARTED, InjectError, InjectRecord, NotApplicable
@@ -202,12 +203,57 @@ def hil_metrics(base: dict[str, Any], result: DaemonResult, mission: Mission, mi
 
 def _has_observer(settings: Any) -> bool:
     c = settings.controller
-    return c.variant != "pid" and bool(c.ndo_enabled)
+    return c.variant not in ("pid", AUTOPILOT_VARIANT) and bool(c.ndo_enabled)
 
 
 def _max_rates(settings: Any) -> tuple[float, float, float]:
     lim = settings.controller.limits
     return (lim.max_roll_rate_rad_s, lim.max_pitch_rate_rad_s, lim.max_yaw_rate_rad_s)
+
+
+def _sent_rates(settings: Any) -> tuple[float, float, float] | None:
+    """The body-rate limits of the setpoints the flight sent (their effort and saturation), None when it sent
+    none (the autopilot's own position control)."""
+    return None if settings.controller.variant == AUTOPILOT_VARIANT else _max_rates(settings)
+
+
+_NO_LAW = ("the autopilot's own position control flew: the daemon sent position targets, no thrust, body rates or "
+           "observer of a law of this project")
+#: What only a law of this project has (its thrust and body-rate commands, commanded tilt, observer), for a flight
+#: of the autopilot's own position control (controller variant ``autopilot``): None, with this reason, and a
+#: criterion on it is not judged (:func:`not_judged`). The position metrics (hover, tracking, peak deviation …) are
+#: the same for every controller.
+LAW_ONLY_METRICS: dict[str, str] = dict.fromkeys(
+    ("u1_mean_last_period_n", "u1_min_n", "u1_max_n", "thrust_norm_min", "thrust_norm_max", "max_commanded_tilt_rad",
+     "ndo_max_abs_error_after_5s", "delta_hat_final", "thrust_saturation_time_s", "tilt_saturation_time_s",
+     "rate_saturation_time_s", "rate_saturation_fraction", "thrust_effort_rms", "rate_effort_rms_rad_s",
+     "mission_rate_effort_rms_rad_s", "mission_rate_saturation_fraction", "disturbance_estimate_rms_error",
+     "disturbance_estimate_max_error", "inject_rate_effort_rms_rad_s", "inject_rate_saturation_fraction"), _NO_LAW)
+#: Of :data:`LAW_ONLY_METRICS`, those a segment has (``segments.N.KEY``).
+LAW_ONLY_SEGMENT_METRICS = ("rate_effort_rms_rad_s", "rate_saturation_fraction")
+
+
+def law_only_unavailable(m: dict[str, Any], variant: str) -> dict[str, str]:
+    """For a flight of the autopilot's own position control (*variant* ``autopilot``): the metrics only a law
+    has set to None in *m* (its segments' too) — NaN columns would otherwise read as "no saturation" —; returns
+    them with their reason (``unavailable``). Nothing for a law."""
+    if variant != AUTOPILOT_VARIANT:
+        return {}
+    for key in LAW_ONLY_METRICS:
+        m[key] = None
+    for seg in m.get("segments", []):
+        for key in LAW_ONLY_SEGMENT_METRICS:
+            if key in seg:
+                seg[key] = None
+    return dict(LAW_ONLY_METRICS)
+
+
+def _not_judged_reason(metric: str, metrics: dict[str, Any]) -> str | None:
+    if metrics.get("variant") != AUTOPILOT_VARIANT:
+        return None
+    parts = metric.split(".")
+    key = parts[2] if parts[0] == "segments" and len(parts) == 3 else metric
+    return LAW_ONLY_METRICS.get(key) if parts[0] != "segments" or key in LAW_ONLY_SEGMENT_METRICS else None
 
 
 def _offboard_layers(sc: HilScenario, job: Job) -> list[tuple[dict[str, Any], str]]:
@@ -302,11 +348,11 @@ async def _fly_mock(sc: HilScenario, job: Job, personality: str) -> tuple[dict[s
     m = hil_metrics(base, run.result, sc.mission, run.mission_log, _max_rates(run.settings),
                     _has_observer(run.settings), failsafes, sc.settle_tol_m)
     m.update(payload_response(m, series, [e.t_s for e in run.mock.events_of("payload")]))
-    m.update(inject_response(m, series, sc, injector.record if injector else None, _max_rates(run.settings)))
+    m.update(inject_response(m, series, sc, injector.record if injector else None, _sent_rates(run.settings)))
     if injector is not None:
         m["injection"] = dataclasses.asdict(injector.record)
     m["autopilot"] = personality
-    m["unavailable"] = {}
+    m["unavailable"] = law_only_unavailable(m, run.settings.controller.variant)
     return m, series
 
 
@@ -412,9 +458,10 @@ def flight_metrics_of(sc: HilScenario, settings: Any, result: DaemonResult, miss
                                                  "start (see flying_time_s)"}
     if payload_times_s is not None:
         m.update(payload_response(m, series, payload_times_s))
-    m.update(inject_response(m, series, sc, injection, _max_rates(settings)))
+    m.update(inject_response(m, series, sc, injection, _sent_rates(settings)))
     if injection is not None:
         m["injection"] = dataclasses.asdict(injection)
+    unavailable.update(law_only_unavailable(m, settings.controller.variant))
     for key, why in MOCK_ONLY_METRICS.items():
         if (key.startswith("payload_") and payload_times_s is None) or (not key.startswith("payload_")
                                                                          and d_true is None):
@@ -607,6 +654,7 @@ def run_job(job: Job) -> dict[str, Any]:
     checks = judge(sc, metrics)
     failures = [c for c in checks if not c["passed"]]
     res.update(status="passed" if not failures else "failed", checks=checks, failures=failures,
+               not_judged=not_judged(sc, metrics),
                metrics=_plain({k: v for k, v in metrics.items() if k != "events"}),
                events=metrics.get("events", []), wall_time_s=time.monotonic() - wall0)
     if job.record and (out / "flight.mcap").exists():
@@ -631,13 +679,27 @@ def _judged(sc: HilScenario, job: Job) -> HilScenario:
 
 
 def judge(sc: HilScenario, metrics: dict[str, Any]) -> list[dict[str, Any]]:
-    """Each criterion of *sc* checked against *metrics*: metric, criterion, why, passed, value, message."""
+    """Each criterion of *sc* checked against *metrics*: metric, criterion, why, passed, value, message — but those
+    on a metric the flight's controller cannot have (:func:`not_judged`)."""
     checks = []
     for c in sc.criteria:
+        if _not_judged_reason(c.metric, metrics) is not None:
+            continue
         ok, value, msg = c.check(metrics)
         checks.append({"metric": c.metric, "criterion": c.describe(), "why": c.why, "passed": ok,
                        "value": _plain(value), "message": msg})
     return checks
+
+
+def not_judged(sc: HilScenario, metrics: dict[str, Any]) -> list[dict[str, Any]]:
+    """The criteria of *sc* not judged for this flight: on a metric only a law of this project has, when the
+    autopilot's own position control flew (:data:`LAW_ONLY_METRICS`): metric, criterion, why, reason."""
+    out = []
+    for c in sc.criteria:
+        reason = _not_judged_reason(c.metric, metrics)
+        if reason is not None:
+            out.append({"metric": c.metric, "criterion": c.describe(), "why": c.why, "reason": reason})
+    return out
 
 
 def recording_check(path: Path, mission: Mission, segments: list[dict[str, Any]],

@@ -545,15 +545,18 @@ def _layered(criteria: tuple[Criterion, ...], overrides: dict[str, Any], drop: I
 
 
 def check_configuration(sc: HilScenario, personality: str | None = None, controller: str | None = None) -> None:
-    """Build the mock's configuration, the daemon's settings and the controller (errors name the file)."""
+    """Build the mock's configuration, the daemon's settings and the controller — a law of this project; the
+    ``autopilot`` variant has none (errors name the file)."""
     from offboard.control import make_controller
+    from offboard.control.config import AUTOPILOT_VARIANT
     from offboard.daemon.config import load_daemon_settings
     from sitl_mock.config import load_mock_config
 
     load_mock_config(personality or sc.personality, overrides=[(sc.mock, sc.path)])
     settings = load_daemon_settings(overrides=offboard_layers(sc, controller))
     try:
-        make_controller(settings.controller, output="rates")
+        if settings.controller.variant != AUTOPILOT_VARIANT:  # the autopilot's own position control: no law to build
+            make_controller(settings.controller, output="rates")
     except ValueError as exc:
         raise ConfigError(f"{sc.path}: offboard.controller: {exc}") from None
     check_mission(sc.mission, settings, f"{sc.path}: mission")

@@ -130,6 +130,25 @@ SETPOINT = root("offboard.RateSetpoint", {
     "body_rates_frd_rad_s": numbers(PQR, "body rates, FRD, rad/s (as sent in SET_ATTITUDE_TARGET)"),
 }, ("body_rates_frd_rad_s",), "A collective-thrust + body-rate setpoint.")
 
+REFERENCE_STEP = root("offboard.ReferenceStep", {
+    "t_s": NUM,
+    "reference": REFERENCE,
+}, ("reference",), "One step of an output stage without a law of this project (the autopilot's own position "
+    "control): the reference it was given (ENU).")
+
+POSITION_TARGET = root("offboard.PositionTarget", {
+    "t_s": NUM,
+    "time_boot_ms": INT,
+    "coordinate_frame": {"type": "integer", "description": "MAV_FRAME (1: MAV_FRAME_LOCAL_NED)"},
+    "type_mask": {"type": "integer", "description": "POSITION_TARGET_TYPEMASK: a set bit ignores the field"},
+    "pos_ned_m": numbers(XYZ, "position, NED, m (as sent)"),
+    "vel_ned_m_s": numbers(XYZ, "velocity, NED, m/s"),
+    "acc_ned_m_s2": numbers(XYZ, "acceleration feed-forward, NED, m/s^2"),
+    "yaw_ned_rad": {"type": "number", "description": "heading from north, clockwise, rad"},
+    "yaw_rate_ned_rad_s": NUM,
+}, ("coordinate_frame", "type_mask", "pos_ned_m", "vel_ned_m_s", "acc_ned_m_s2"),
+    "A SET_POSITION_TARGET_LOCAL_NED as sent (the autopilot's own position control).")
+
 EVENT = root("offboard.Event", {
     "t_s": NUM,
     "kind": STR,
@@ -202,6 +221,8 @@ CHANNELS_BY_TOPIC: dict[str, dict[str, Any]] = {
     "/tf": FRAME_TRANSFORM,
     "/control/signals": CONTROL_SIGNALS,
     "/setpoint": SETPOINT,
+    "/control/reference": REFERENCE_STEP,
+    "/position_target": POSITION_TARGET,
     "/events": EVENT,
     "/daemon/tick": TICK,
 }

@@ -1,10 +1,12 @@
 """A recording (or replay output) as the time series of :data:`offboard.simulate.COLUMNS`.
 
 One row per controller step (``/control/signals``), with the vehicle state last recorded before
-it (the recorder writes the state of a step just before its signals); without control signals,
-one row per ``/vehicle/state``. ``loop_dt_s`` is the step-to-step interval of the law's time
-(vehicle time), i.e. the loop timing the law saw. Omitted (non-finite) values are NaN. This
-feeds :func:`offboard.plots.write_figures`, the same code path as ``offboard paper``.
+it (the recorder writes the state of a step just before its signals); a flight of the autopilot's
+own position control has no law signals: one row per step's reference (``/control/reference``),
+the law's columns absent; without either, one row per ``/vehicle/state``. ``loop_dt_s`` is the
+step-to-step interval of the law's time (vehicle time), i.e. the loop timing the law saw. Omitted
+(non-finite) values are NaN. This feeds :func:`offboard.plots.write_figures`, the same code path as
+``offboard paper``.
 """
 
 from __future__ import annotations
@@ -19,6 +21,8 @@ from offboard.recording.reader import McapRecording
 from offboard.recording.schemas import CHANNELS as CH
 
 NAN = math.nan
+#: The state, and a step's record: the law's (``/control/signals``) or the autopilot stage's reference.
+STEP_TOPICS = ("/vehicle/state", "/control/signals", "/control/reference")
 
 
 def _state_cols(d: dict[str, Any] | None) -> dict[str, float]:
@@ -56,12 +60,14 @@ def recording_series(path: str | Path) -> tuple[dict[str, np.ndarray], McapRecor
     rows: list[dict[str, float]] = []
     states: list[dict[str, float]] = []
     last_state: dict[str, Any] | None = None
-    for m in rec.messages(("/vehicle/state", "/control/signals")):
+    for m in rec.messages(STEP_TOPICS):
         if m.topic == "/vehicle/state":
             last_state = m.data
             states.append({"t_s": m.data.get("t_s", NAN), **_state_cols(m.data)})
-        else:
+        elif m.topic == "/control/signals":
             rows.append({"t_s": m.data.get("t_s", NAN), **_state_cols(last_state), **_control_cols(m.data)})
+        else:
+            rows.append({"t_s": m.data.get("t_s", NAN), **_state_cols(last_state)})
     if not rows:
         rows = states
     if not rows:

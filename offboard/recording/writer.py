@@ -10,7 +10,8 @@
 Channels (schemas in :mod:`offboard.recording.schemas`): ``/mavlink/in``, ``/mavlink/out``,
 ``/vehicle/state``, ``/vehicle/pose`` (``foxglove.PoseInFrame``, frame ``world`` = ENU),
 ``/tf`` (``foxglove.FrameTransform`` world → base_link, FLU), ``/control/signals``, ``/setpoint``
-(and any other topic with the same schema, e.g. ``/recorded/setpoint``), ``/events``,
+(and any other topic with the same schema, e.g. ``/recorded/setpoint``), for the autopilot's own position
+control ``/control/reference`` (each step's reference) and ``/position_target`` (each target sent), ``/events``,
 ``/daemon/tick`` and any ``series`` topic. A channel is registered when first written.
 
 **Time.** Every message carries its own times in its fields (``t_rx_s``, ``t_s``, ...). The MCAP
@@ -349,6 +350,21 @@ class Recorder:
         self._write(topic, S.SETPOINT, t_s,
                     {"t_s": t_s, "time_boot_ms": int(time_boot_ms), "thrust_norm": thrust_norm,
                      "body_rates_frd_rad_s": _pqr(body_rates_frd_rad_s)})
+
+    def reference(self, t_s: float, ref: Reference, *, topic: str = "/control/reference") -> None:
+        """One step of an output stage without a law (the autopilot's own position control): its reference."""
+        self._write(topic, S.REFERENCE_STEP, t_s, {"t_s": t_s, "reference": reference_dict(ref)})
+
+    def position_target(self, t_s: float, time_boot_ms: int, coordinate_frame: int, type_mask: int,
+                        pos_ned_m: tuple[float, float, float], vel_ned_m_s: tuple[float, float, float],
+                        acc_ned_m_s2: tuple[float, float, float], yaw_ned_rad: float, yaw_rate_ned_rad_s: float,
+                        *, topic: str = "/position_target") -> None:
+        """A SET_POSITION_TARGET_LOCAL_NED as sent (NED, MAV_FRAME_LOCAL_NED)."""
+        self._write(topic, S.POSITION_TARGET, t_s,
+                    {"t_s": t_s, "time_boot_ms": int(time_boot_ms), "coordinate_frame": int(coordinate_frame),
+                     "type_mask": int(type_mask), "pos_ned_m": _xyz(pos_ned_m), "vel_ned_m_s": _xyz(vel_ned_m_s),
+                     "acc_ned_m_s2": _xyz(acc_ned_m_s2), "yaw_ned_rad": yaw_ned_rad,
+                     "yaw_rate_ned_rad_s": yaw_rate_ned_rad_s})
 
     def event(self, t_s: float, kind: str, text: str) -> None:
         self._write("/events", S.EVENT, t_s, {"t_s": t_s, "kind": str(kind), "text": str(text)})
