@@ -43,6 +43,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     parse_url(args.connect)  # a bad URL is a clear error before anything starts
     sets = list(args.sets)
+    if args.controller:
+        sets.append(f"controller.variant={args.controller}")
     if args.autopilot:
         sets.append(f"daemon.autopilot={args.autopilot}")
     if args.sysid is not None:
@@ -71,7 +73,8 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     from offboard.demo import main_demo
 
     out = Path(args.out) if args.out else Path("runs") / f"demo-{time.strftime('%Y%m%d-%H%M%S')}"
-    return main_demo(args.personality, args.scenario, args.sets, out, figures=not args.no_plots)
+    sets = [*args.sets, *([f"offboard.controller.variant={args.controller}"] if args.controller else [])]
+    return main_demo(args.personality, args.scenario, sets, out, figures=not args.no_plots)
 
 
 def _cmd_fidelity(args: argparse.Namespace) -> int:
@@ -194,6 +197,7 @@ def _cmd_plot(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from offboard.controller_files import VARIANTS
     from offboard.mavlink.signing import add_signing_args
 
     parser = argparse.ArgumentParser(prog="offboard", description=__doc__)
@@ -210,11 +214,15 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also write paper.mcap (every step: state, law signals, true disturbance; ~28 MB for 30 s)")
     p.set_defaults(func=_cmd_paper)
 
-    p = sub.add_parser("run", help="fly a mission with the NDO-SBC law on a SITL or a vehicle")
+    p = sub.add_parser("run", help="fly a mission with the NDO-SBC law (or --controller) on a SITL or a vehicle")
     p.add_argument("--connect", metavar="URL", default="udpin:0.0.0.0:14540",
                    help="udpin:HOST:PORT | udpout:HOST:PORT | tcp:HOST:PORT | serial:DEV:BAUD "
                         "(default udpin:0.0.0.0:14540, where PX4 SITL sends)")
     p.add_argument("--autopilot", choices=["auto", "px4", "ardupilot"], help="default: from the HEARTBEAT")
+    p.add_argument("--controller", choices=list(VARIANTS), metavar="NAME",
+                   help="controller variant (config/controllers/NAME.yaml; as --set controller.variant=NAME): "
+                        f"{', '.join(VARIANTS)} — autopilot: the autopilot's own position control flies the mission "
+                        "(docs/daemon.md)")
     p.add_argument("--sysid", type=int, help="target system id (default: the first autopilot heard)")
     p.add_argument("--mission", metavar="FILE", help="config/missions name or file (default: paper-hover)")
     p.add_argument("--reference", metavar="URL",
@@ -230,6 +238,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("demo", help="fly the paper's hover scenario against the embedded mock vehicle (lockstep)")
     p.add_argument("--personality", choices=["px4", "ardupilot"], default="px4")
+    p.add_argument("--controller", choices=list(VARIANTS), metavar="NAME",
+                   help=f"controller variant ({', '.join(VARIANTS)}; as --set offboard.controller.variant=NAME)")
     p.add_argument("--scenario", metavar="FILE", help="demo scenario (default: config/scenarios/demo.yaml)")
     p.add_argument("--set", dest="sets", metavar="K=V", action="append", default=[],
                    help="override a key of the demo scenario, e.g. --set offboard.daemon.rate_hz=250 "

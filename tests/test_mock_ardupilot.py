@@ -6,6 +6,7 @@ GUID_TIMEOUT 3 s; DISARM_DELAY 10 s; ekf_ready_s 5 s (config/mock/ardupilot.yaml
 
 from __future__ import annotations
 
+import math
 from collections.abc import AsyncIterator, Sequence
 
 import pytest
@@ -198,6 +199,39 @@ async def test_disarm_delay_and_takeoff(apm) -> None:
     assert (await gcs.command(mavlink.MAV_CMD_NAV_LAND)).result == ACCEPTED
     await veh.clock.sleep(10.0)
     assert not veh.armed and veh.mode == "LAND"
+
+
+def _pva(gcs: Gcs, pos_ned: tuple[float, float, float], vel_ned: tuple[float, float, float],
+         acc_ned: tuple[float, float, float], yaw: float = 0.0) -> None:
+    """MAVSDK's position-velocity-acceleration setpoint: type_mask YAW_RATE_IGNORE (2048), MAV_FRAME_LOCAL_NED."""
+    gcs.send(gcs.mav.set_position_target_local_ned_encode(0, *gcs.target, mavlink.MAV_FRAME_LOCAL_NED, 2048,
+                                                          *pos_ned, *vel_ned, *acc_ned, yaw, 0.0))
+
+
+async def test_position_targets_fly_only_after_the_autopilots_own_takeoff(apm) -> None:
+    # ModeGuided::posvelaccel_control_run: is_disarmed_or_landed() holds the motors at ground idle, so a position
+    # target on the ground does not take off; NAV_TAKEOFF does, and once off the ground the same targets fly,
+    # their acceleration fed forward; GUID_TIMEOUT (3 s) after the last one its velocity is zeroed.
+    veh, gcs = apm
+    await guided_armed(veh, gcs)
+    for _ in range(100):  # 5 s at 20 Hz, 2 m above the ground
+        _pva(gcs, (0.0, 0.0, -2.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+        await veh.clock.sleep(0.05)
+    assert veh.truth.on_ground and veh.armed
+    assert not veh.counters.ignored_setpoints  # taken (PosVelAccel), only not flown on the ground
+    assert (await gcs.command(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 2.0)).result == ACCEPTED
+    while veh.truth.on_ground:
+        await veh.clock.sleep(0.05)
+    for _ in range(200):  # 10 s: a target 1 m north of the hold, 3 m up
+        _pva(gcs, (1.0, 0.0, -3.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+        await veh.clock.sleep(0.05)
+    assert math.dist(veh.truth.pos_ned_m, (1.0, 0.0, -3.0)) < 0.05
+    # One velocity target, 0.5 m/s east (velaccel_control_run): flown for GUID_TIMEOUT after it, then zeroed.
+    gcs.position_target(None, (0.0, 0.5, 0.0))
+    await veh.clock.sleep(2.5)
+    assert veh.truth.vel_ned_m_s[1] == pytest.approx(0.5, abs=0.1)  # the PI velocity loop's overshoot
+    await veh.clock.sleep(6.0)
+    assert abs(veh.truth.vel_ned_m_s[1]) < 0.05
 
 
 async def test_params_keep_ardupilot_types_and_casts(apm) -> None:

@@ -52,6 +52,23 @@ def test_horizontal_acceleration_tilts_the_thrust_and_the_tilt_is_capped() -> No
     assert math.degrees(math.atan2(math.hypot(thr[0], thr[1]), -thr[2])) == pytest.approx(45.0, abs=1e-6)
 
 
+def test_acceleration_feed_forward_adds_to_the_velocity_pid() -> None:
+    # PX4 _velocityControl: acc_sp = a_ff + PID. On the setpoint with zero velocity error (PID 0), a 1 m/s^2 east,
+    # 2 m/s^2 up feed-forward alone: the vertical thrust h (1 + 2/g) and, MPC_ACC_DECOUPLE, the tilt from the
+    # horizontal part against g, atan(1/g) toward east: thrust_east = h (1 + 2/g) / g.
+    pc = PositionControl(PX4, hover_thrust=0.5)
+    thr = pc.update((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), DT, (0.0, 1.0, -2.0))
+    assert thr[0] == pytest.approx(0.0, abs=1e-15)
+    assert thr[2] == pytest.approx(-0.5 * (1.0 + 2.0 / ONE_G), rel=1e-12)
+    assert thr[1] / -thr[2] == pytest.approx(1.0 / ONE_G, rel=1e-12)
+    # The same velocity error with and without it: the difference is the feed-forward's share only.
+    base = PositionControl(PX4, hover_thrust=0.5).update((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.5, 0.0, 0.0), DT)
+    both = PositionControl(PX4, hover_thrust=0.5).update((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.5, 0.0, 0.0), DT,
+                                                         (1.0, 0.0, 0.0))
+    assert both[0] / -both[2] == pytest.approx((0.9 + 1.0) / ONE_G, rel=1e-12)  # a_x = 1.8 * 0.5 + 1
+    assert base[0] / -base[2] == pytest.approx(0.9 / ONE_G, rel=1e-12)
+
+
 def test_limit_tilt_and_constrain_xy() -> None:
     z = limit_tilt((math.sin(1.0), 0.0, math.cos(1.0)), math.radians(30.0))
     assert z == pytest.approx((0.5, 0.0, math.sqrt(3) / 2), abs=1e-12)

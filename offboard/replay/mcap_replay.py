@@ -48,6 +48,7 @@ from typing import Any
 
 from offboard.conf import Layers, build, read_yaml, to_plain
 from offboard.control import make_controller, make_velocity_filter
+from offboard.control.config import AUTOPILOT_VARIANT
 from offboard.control.types import NonFiniteInputError, VehicleState
 from offboard.daemon.config import DaemonSettings, tuning_profile_file
 from offboard.daemon.lawstep import LawInputs, law_inputs
@@ -137,6 +138,9 @@ def replay_recording(path: str | Path, recorder: Recorder | None = None, *, conf
     rec = McapRecording(path)
     settings_, changed = settings if settings is not None else settings_from_recording(rec, config, sets)
     meta = rec.metadata.get("offboard", {})
+    if settings_.controller.variant == AUTOPILOT_VARIANT:
+        raise LogError(f"{rec.path}: a flight of the autopilot's own position control (controller.variant "
+                       f"{AUTOPILOT_VARIANT}): no law flew, there is nothing to replay")
     ctrl = make_controller(settings_.controller, output="rates")
     vfilter = make_velocity_filter(settings_.controller)
     lim = settings_.controller.limits
