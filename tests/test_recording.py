@@ -57,6 +57,9 @@ def write_everything(path: Path, settings) -> dict[str, int]:
         rec.state(10.05, VehicleState((math.nan, 0.0, 1.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)))
         rec.setpoint(10.06, math.nan, (math.inf, 0.0, -math.inf), 10_060)
         rec.setpoint(10.07, 0.4, (0.0, 0.0, 0.0), 10_070, topic="/recorded/setpoint")
+        rec.reference(10.08, ref)  # the autopilot's own position control: a step's reference, a target sent
+        rec.position_target(10.08, 10_080, 1, 2048, (2.0, 1.5, -3.5), (0.0, 0.1, 0.0), (0.0, 0.0, 0.0),
+                            math.pi / 2 - 1.0, math.nan)
         rec.event(10.1, "mode", "OFFBOARD (armed)")
         rec.series(10.2, "/paper/series", {"x_m": 1.0, "thrust_sat": True, "d_x": math.nan})
         rec.series(10.3, "/paper/series", {"x_m": 2.0, "thrust_sat": False, "d_x": 0.5})
@@ -86,7 +89,8 @@ def test_every_message_validates_against_its_channel_schema(tmp_path, settings):
     # 4 states, 3 of them finite: the pose and the transform only for those.
     assert seen["/vehicle/state"] == 4 and seen["/vehicle/pose"] == 3 and seen["/tf"] == 3
     assert set(seen) == {"/mavlink/in", "/mavlink/out", "/daemon/tick", "/vehicle/state", "/vehicle/pose", "/tf",
-                         "/control/signals", "/setpoint", "/recorded/setpoint", "/events", "/paper/series"}
+                         "/control/signals", "/setpoint", "/recorded/setpoint", "/events", "/paper/series",
+                         "/control/reference", "/position_target"}
     assert rec.problems == [] and not rec.truncated
 
 
@@ -109,6 +113,10 @@ def test_values_round_trip_exactly_and_non_finite_is_omitted(tmp_path, settings)
     bad_sp = by["/setpoint"][3]
     assert "thrust_norm" not in bad_sp and bad_sp["body_rates_frd_rad_s"] == {"q": 0.0}
     assert by["/daemon/tick"][0] == {"t_s": 10.0, "phase": "preroll", "reset": False}
+    assert by["/control/reference"][0]["reference"] == sig["reference"]
+    target = by["/position_target"][0]
+    assert (target["coordinate_frame"], target["type_mask"], target["time_boot_ms"]) == (1, 2048, 10_080)
+    assert target["pos_ned_m"] == {"x": 2.0, "y": 1.5, "z": -3.5} and "yaw_rate_ned_rad_s" not in target
     assert by["/paper/series"][0] == {"t_s": 10.2, "x_m": 1.0, "thrust_sat": 1.0}
     assert by["/mavlink/in"][1]["len"] == 0
     pose = by["/vehicle/pose"][0]
