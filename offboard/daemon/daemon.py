@@ -39,7 +39,7 @@ from offboard.daemon.legs import Leg, SourceLeg, TakeoffLeg
 from offboard.daemon.link import CommandTimeout, VehicleLink
 from offboard.daemon.mission import Mission, MissionRunner
 from offboard.daemon.outcome import DaemonResult, FlightRecord, LinkCounters, Phase, Stop, StopCause
-from offboard.daemon.output import LawOutput, OutputStage
+from offboard.daemon.output import LawOutput, OutputStage, make_output
 from offboard.daemon.schedulers import LoopStats, Trigger, make_scheduler, sample_key
 from offboard.daemon.sequencing import AutopilotSequencer, Changed, DaemonError, HandoverNotConfirmed, Waits, error_stop
 from offboard.daemon.state import StateAssembler
@@ -54,6 +54,17 @@ MSG_SYSTEM_TIME = 2
 __all__ = ["DaemonError", "DaemonResult", "FlightRecord", "OffboardDaemon"]
 
 
+async def _ended(task: asyncio.Task[Any] | None) -> None:
+    """Cancel *task* (the sequencing into offboard) and wait until it has ended: once the law has
+    stopped, the hand-over is the only thing asked of the vehicle — a sequencing still arming or asking
+    for the offboard mode would otherwise do so behind the Hold the hand-over confirms."""
+    if task is None or task.done():
+        return
+    task.cancel()
+    with contextlib.suppress(asyncio.CancelledError, DaemonError, CommandTimeout):
+        await task
+
+
 class OffboardDaemon:
     """Fly *mission* (after a take-off) on the vehicle at *url*; :meth:`run` returns the result.
     *mission* may be None when *legs* are given (a live reference stream).
@@ -61,12 +72,16 @@ class OffboardDaemon:
     *takeoff*: False to fly the mission from where the vehicle is. *legs*: what to fly instead of the
     take-off and the mission (the mission still says whether to land at the end); *after_last_leg*: end
     the flight when they are done, or hold. *output*: the output stage (default: the law →
-    SET_ATTITUDE_TARGET)."""
+    SET_ATTITUDE_TARGET; :func:`~offboard.daemon.output.make_output` of the settings: the autopilot's own
+    position control → SET_POSITION_TARGET_LOCAL_NED for ``controller.variant: autopilot``). *start_gate*:
+    once connected, wait for it before sequencing into offboard control (the Python API opens it at its
+    take-off); idle setpoints stream meanwhile and nothing is asked of the vehicle."""
 
     def __init__(self, settings: DaemonSettings, mission: Mission | None, url: str, *, lockstep: bool = False,
                  stop: asyncio.Event | None = None, remotes: tuple[tuple[str, int], ...] = (),
                  recorder: Recorder | None = None, takeoff: bool = True, legs: Sequence[Leg] | None = None,
-                 after_last_leg: AfterLastLeg = AfterLastLeg.END_FLIGHT, output: OutputStage | None = None) -> None:
+                 after_last_leg: AfterLastLeg = AfterLastLeg.END_FLIGHT, output: OutputStage | None = None,
+                 start_gate: asyncio.Event | None = None) -> None:
         self.settings = settings
         self.cfg = cfg = settings.daemon
         self.mission = mission
@@ -74,10 +89,12 @@ class OffboardDaemon:
         self.lockstep = lockstep
         self.remotes = remotes
         self.stop_request = stop or asyncio.Event()
+        self.start_gate = start_gate
         self.period_s = 1.0 / cfg.rate_hz
         self.assembler = StateAssembler(loop_rate_hz=cfg.rate_hz)
-        self.output: OutputStage = output or LawOutput(settings.controller,
-                                                       ardupilot_angle_boost=cfg.ardupilot_angle_boost)
+        self.output: OutputStage = output or make_output(settings)
+        #: Vehicle time of the last setpoint sent (the output stage's send_period_s paces the stream).
+        self._sent_s = -math.inf
         self.runner = MissionRunner(mission, limits=Limits.from_settings(settings)) if mission is not None else None
         if legs is None:
             if self.runner is None:
@@ -105,6 +122,8 @@ class OffboardDaemon:
         self._phase_events: dict[Phase, asyncio.Event] = {}
         self.supervisor.on_phase.append(self._phase_entered)
         self.sequencer: AutopilotSequencer | None = None
+        #: Vehicle time of the target's latest HEARTBEAT (its age in lockstep: see _heartbeat_age_s).
+        self._heartbeat_vehicle_s: float | None = None
 
     # -- what the outside sees ----------------------------------------------------------------
     @property
@@ -167,8 +186,10 @@ class OffboardDaemon:
             return
         what = self.assembler.update(msg, rx)
         self._changed.set()
-        if what == "heartbeat" and self.phase is not Phase.CONNECT:
-            self.supervisor.note_mode()
+        if what == "heartbeat":
+            self._heartbeat_vehicle_s = self.vehicle_time_s
+            if self.phase is not Phase.CONNECT:
+                self.supervisor.note_mode()
         elif what == "marker" or (what in ("attitude", "position") and not self.lockstep):
             self.vehicle_clock.advance(self.vehicle_time_s)
             self.scheduler.on_frame()
@@ -203,11 +224,18 @@ class OffboardDaemon:
 
     def _send(self, t_s: float) -> bool:
         sup = self.supervisor
-        if not sup.streaming:
+        sp = sup.setpoint
+        if not sup.streaming or sp is None:
             return False
+        # A stage that streams slower than the loop (the autopilot's own position control: 50 Hz) sends on the
+        # first tick at least its period after the last send (half a tick of slack: ticks are on a grid); a
+        # vehicle clock that went back (a reboot) does not hold the stream back.
+        period = self.output.send_period_s
+        if period > 0.0 and 0.0 <= t_s - self._sent_s < period - 0.5 * self.period_s:
+            return False
+        self._sent_s = t_s
         conn = self.link.conn
         boot_ms = round(t_s * 1e3)
-        sp = sup.setpoint
         frame = conn.send(self.output.encode(conn.mav, sp, self.link.target_system or 0, 1, boot_ms))
         if self.recorder is not None:
             self.output.record_setpoint(self.recorder, t_s, sp, boot_ms)
@@ -265,12 +293,34 @@ class OffboardDaemon:
                 await changed.wait(remaining)
             else:
                 break
-            hb_age = time.monotonic() - self.assembler.heartbeat.rx_time_s
-            if hb_age > self.cfg.heartbeat_lost_s:
-                raise DaemonError(Stop(StopCause.VEHICLE_SILENT, f"no HEARTBEAT for {hb_age:.1f} s"))
+            self._check_heartbeat()
         if sup.pending is None:
             sup.pending = Stop(StopCause.SIGNAL)
         return sup.pending
+
+    def _check_heartbeat(self) -> None:
+        if (hb_age := self._heartbeat_age_s()) > self.cfg.heartbeat_lost_s:
+            raise DaemonError(Stop(StopCause.VEHICLE_SILENT, f"no HEARTBEAT for {hb_age:.1f} s"))
+
+    def _heartbeat_age_s(self) -> float:
+        """Age of the target's latest HEARTBEAT, s of wall time; in lockstep the smaller of that and its
+        age on the vehicle's clock. A machine that runs a lockstep flight slower than real time (a
+        loaded CI runner) can take more than ``heartbeat_lost_s`` of wall time for one simulated second
+        of the vehicle's 1 Hz HEARTBEAT: that is not a silent vehicle. (A vehicle that sends no frame at
+        all is the lockstep scheduler's ``lockstep_wait_wall_s``.)"""
+        wall_s = time.monotonic() - self.assembler.heartbeat.rx_time_s
+        if not self.lockstep:
+            return wall_s
+        if self._heartbeat_vehicle_s is None:  # none since the connecting one: count from now
+            self._heartbeat_vehicle_s = self.vehicle_time_s
+        return min(wall_s, self.vehicle_time_s - self._heartbeat_vehicle_s)
+
+    async def _enter_offboard(self) -> None:
+        """Into offboard control, once the start gate (if any) is open."""
+        if self.start_gate is not None:
+            await self.start_gate.wait()
+        assert self.sequencer is not None
+        await self.sequencer.enter_offboard()
 
     def _connected(self, hb: Any) -> None:
         """The vehicle's first HEARTBEAT *hb*: only its autopilot is followed from now on; its kind."""
@@ -331,7 +381,7 @@ class OffboardDaemon:
             error: DaemonError | CommandTimeout | None = None
             seq = watch = None
             try:
-                seq = asyncio.get_running_loop().create_task(self.sequencer.enter_offboard(), name="sequencing")
+                seq = asyncio.get_running_loop().create_task(self._enter_offboard(), name="sequencing")
                 watch = asyncio.get_running_loop().create_task(self._watch(), name="watch")
                 pending: set[asyncio.Task[Any]] = {seq, watch, loop}
                 while True:
@@ -344,10 +394,12 @@ class OffboardDaemon:
                     if watch in done:
                         stop = watch.result()
                         break
+                await _ended(seq)
                 await self._finish(stop)
             except (DaemonError, CommandTimeout) as exc:
                 error = exc
                 self.event(f"error: {exc}")
+                await _ended(seq)
                 if self.phase in (Phase.FLYING, Phase.ARMING, Phase.PREROLL):
                     with contextlib.suppress(DaemonError, CommandTimeout):
                         await self._finish(error_stop(exc))

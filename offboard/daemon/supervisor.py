@@ -46,6 +46,7 @@ from offboard.daemon.lawstep import law_inputs
 from offboard.daemon.legs import HoldLeg, Leg, TakeoffLeg
 from offboard.daemon.outcome import FlightRecord, HandOver, Phase, Stop, StopCause, StopKind
 from offboard.daemon.output import FlightSink, OutputStage, Setpoint
+from offboard.daemon.setpoint import RateSetpoint
 from offboard.daemon.spool import MotorPlan, MotorsReady, MotorWait
 from offboard.daemon.state import StateAssembler
 
@@ -91,7 +92,7 @@ class FlightSupervisor:
 
     def __init__(self, cfg: DaemonConfig, vehicle: StateAssembler, output: OutputStage, legs: Iterable[Leg] = (),
                  *, after_last_leg: AfterLastLeg = AfterLastLeg.END_FLIGHT, land_at_end: bool = True,
-                 sink: FlightSink | None = None, spool_setpoint: Setpoint | None = None) -> None:
+                 sink: FlightSink | None = None, spool_setpoint: RateSetpoint | None = None) -> None:
         self.cfg = cfg
         self.vehicle = vehicle
         self.output = output
@@ -107,7 +108,8 @@ class FlightSupervisor:
         self.phases: list[tuple[float, Phase]] = [(0.0, Phase.CONNECT)]
         #: Modes the vehicle reported, in order (each change once).
         self.modes: list[str] = []
-        self.setpoint: Setpoint = output.idle
+        #: The setpoint to stream (None: nothing to send, e.g. an autopilot stage before offboard control).
+        self.setpoint: Setpoint | None = output.idle
         self.streaming = True
         #: The newest reason the law must stop (set by a tick; the daemon takes it: :meth:`law_stopped`).
         self.pending: Stop | None = None
@@ -330,7 +332,7 @@ class FlightSupervisor:
         self.pending = stop
         self.streaming = False
 
-    def _law_step(self, t_s: float, rx_now_s: float | None) -> tuple[Setpoint, Stop | None]:
+    def _law_step(self, t_s: float, rx_now_s: float | None) -> tuple[Setpoint | None, Stop | None]:
         """One step of the law: the setpoint (the previous one if there is none to send) and the reason
         the law must stop, if any (the last one found, as they are checked in order)."""
         a = self.vehicle
