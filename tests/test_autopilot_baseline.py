@@ -258,7 +258,7 @@ def test_hil_run_flies_and_judges_three_controllers_side_by_side(tmp_path: Path,
 
     out = tmp_path / "out"
     rc = main(["hil", "run", str(HIL_DIR / "takeoff-hover.yaml"), "--controller", "robust", "--controller", "pid",
-               "--controller", "autopilot", "--jobs", "2", "--no-plots", "--no-record", "--out", str(out)])
+               "--controller", "autopilot", "--jobs", "2", "--no-plots", "--out", str(out)])
     assert rc == 0, capsys.readouterr().err
     res = json.loads((out / "results.json").read_text())
     assert [r["controller"] for r in res["results"]] == ["robust", "pid", "autopilot"] and res["passed"] == 3
@@ -269,6 +269,14 @@ def test_hil_run_flies_and_judges_three_controllers_side_by_side(tmp_path: Path,
     assert all(not r["not_judged"] for c, r in by.items() if c != "autopilot")
     assert ap["metrics"]["rate_effort_rms_rad_s"] is None and by["pid"]["metrics"]["rate_effort_rms_rad_s"] is not None
     assert ap["metrics"]["hover_rms_error_worst_m"] <= 0.01
+    # Each flight's recording is judged again (recording_check), the autopilot's too (it has no law columns):
+    # the hover metrics recomputed from its MCAP are the live ones.
+    for r in by.values():
+        live = [s for s in r["metrics"]["segments"] if s.get("rms_position_error_m") is not None]
+        again = [s for s in r["recording"]["segments"] if s is not None]
+        assert live and len(again) == len(live), r["recording"]
+        for a, b in zip(again, live):
+            assert a["rms_position_error_m"] == pytest.approx(b["rms_position_error_m"], rel=1e-6, abs=1e-9)
     report = (out / "report.md").read_text()
     assert "| scenario | robust | pid | autopilot |" in report
     (row,) = [line for line in report.splitlines() if line.startswith("| takeoff-hover | **")]

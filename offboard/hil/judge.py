@@ -62,6 +62,17 @@ class RecordedFlight:
     problems: list[str]
 
 
+def fill_law_columns(series: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """*series* of a flight the autopilot's own position control flew (no ``/control/signals``) with the law's
+    columns as NaN, as in its live record (in place; returned)."""
+    if series and "u1_n" not in series:
+        from offboard.daemon.output import LAW_COLUMNS
+
+        n = len(series["t_s"])
+        series.update({k: np.full(n, np.nan) for k in LAW_COLUMNS if k not in series})
+    return series
+
+
 def _series(path: Path) -> tuple[dict[str, np.ndarray], McapRecording]:
     """The recording's per-step series (:func:`offboard.recording.series.recording_series`) with the columns of
     the daemon's live record that the recording holds elsewhere: the mission's reference (``target_*``), and
@@ -73,10 +84,7 @@ def _series(path: Path) -> tuple[dict[str, np.ndarray], McapRecording]:
     if not series or (not law and next(iter(rec.messages(("/control/reference",))), None) is None):
         raise LogError(f"{path}: no /control/signals nor /control/reference: nothing flew in this recording")
     if not law:
-        from offboard.daemon.output import LAW_COLUMNS
-
-        n = len(series["t_s"])
-        series.update({k: np.full(n, np.nan) for k in LAW_COLUMNS})
+        fill_law_columns(series)
     cols: dict[str, list[float]] = {"target_x": [], "target_y": [], "target_z": [], "target_yaw": [], "flying": []}
     phase = ""
     for m in rec.messages(("/daemon/tick", "/control/signals" if law else "/control/reference")):

@@ -713,6 +713,9 @@ def recording_check(path: Path, mission: Mission, segments: list[dict[str, Any]]
         series, _rec = recording_series(path)
     except (ValueError, OSError) as exc:
         return {"file": path.name, "error": f"{type(exc).__name__}: {exc}"}
+    from offboard.hil.judge import fill_law_columns
+
+    fill_law_columns(series)  # a flight of the autopilot's own position control: its law columns are NaN
     out: list[dict[str, Any] | None] = []
     for seg, live in zip(mission.segments, segments):
         if not series or not isinstance(seg, Hover) or not live.get("flown"):
