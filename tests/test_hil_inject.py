@@ -506,6 +506,9 @@ def test_a_url_target_in_real_time_is_disturbed_and_put_back_also_after_ctrl_c(t
     assert "SIM_SHOVE_Z 2.94199" in sim["ardupilot"][0] and sim["ardupilot"][-2:] == [
         "SIM_SHOVE_TIME 0", "SIM_SHOVE_Z 0"], sim["ardupilot"]  # put back newest first, after the Ctrl-C
     assert not journals.exists() or not list(journals.glob("*.json"))
+    # The Ctrl-C is offboard run's: the vehicle was handed over (LOITER confirmed) before the run exited.
+    (ap,) = json.loads((tmp_path / "ardupilot" / "results.json").read_text())["results"]
+    assert ap["interrupted"] and ap["handover"] == {"mode": "LOITER", "confirmed": True}, ap.get("handover")
     res = json.loads((tmp_path / "px4" / "results.json").read_text())
     (r,) = res["results"]
     assert r["status"] == "passed" and r["autopilot"] == "px4", r.get("failures")

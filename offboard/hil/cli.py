@@ -189,6 +189,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     meta = {"command": "offboard hil run " + " ".join(sys.argv[3:]) if sys.argv[1:3] == ["hil", "run"] else "",
             "target": args.target, "target_kind": kind, "started": started, "wall_time_s": time.monotonic() - wall0,
             "controllers": [c or "default" for c in controllers], "scenarios": [str(p) for p in paths]}
+    interrupted = any(r.get("interrupted") for r in results)
+    meta["interrupted"] = interrupted
     write_results(results, out, meta)
     write_junit(results, out)
     write_report(results, out, meta, figures=not args.no_plots)
@@ -196,6 +198,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     na = f", {n['not_applicable']} not applicable" if n["not_applicable"] else ""
     print(f"hil: {n['passed']}/{n['flown']} passed{na}; wrote {out}/results.json, junit.xml, report.md",
           file=sys.stderr)
+    if interrupted:
+        print(f"hil: interrupted: the vehicle was handed over; {len(jobs) - len(results)} flight(s) not flown",
+              file=sys.stderr)
+        return 130
     return 0 if n["passed"] == n["flown"] else 1
 
 

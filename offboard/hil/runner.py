@@ -28,6 +28,7 @@ import dataclasses
 import json
 import math
 import re
+import signal
 import sys
 import time
 import traceback
@@ -524,8 +525,13 @@ async def _fly_url_daemon(job: Job, daemon: Any,
     """Run *daemon*'s flight (and *beside*(daemon) next to it, cancelled when the flight ends); the daemon's
     task has ended, and its link closed, whenever this returns or raises."""
     from offboard.daemon.link import NoVehicle
+    from offboard.daemon.runner import install_signal_handlers
 
     wall0 = time.monotonic()
+    # Ctrl-C / SIGTERM during a real flight is offboard run's: the first hands the vehicle over (and the
+    # injection is put back) and the run stops after this flight (run_jobs); a second one exits at once.
+    previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    install_signal_handlers(daemon.stop_request)
     task = asyncio.get_running_loop().create_task(daemon.run())
     side = asyncio.get_running_loop().create_task(beside(daemon)) if beside is not None else None
     try:
@@ -546,6 +552,11 @@ async def _fly_url_daemon(job: Job, daemon: Any,
             if t is not None:
                 with contextlib.suppress(asyncio.CancelledError, Exception):
                     await t
+        loop = asyncio.get_running_loop()
+        for sig, handler in previous.items():
+            with contextlib.suppress(NotImplementedError, RuntimeError, ValueError):
+                loop.remove_signal_handler(sig)
+                signal.signal(sig, handler)
     return result, time.monotonic() - wall0
 
 
@@ -630,7 +641,9 @@ def run_job(job: Job) -> dict[str, Any]:
             metrics, series = asyncio.run(_limited(_fly_mock(sc, job, personality), job.timeout_s))
         else:
             settings, result, log, wall, injection = asyncio.run(_limited(_fly_url(job, sc0), job.timeout_s))
-            res.update(personality=result.autopilot, autopilot=result.autopilot)
+            res.update(personality=result.autopilot, autopilot=result.autopilot,
+                       interrupted=result.stop.cause is StopCause.SIGNAL,
+                       handover={"mode": result.handover.mode, "confirmed": result.handover.confirmed})
             out = _relabel(out, result.autopilot, res)
             sc = _judged(for_target(sc0, job.target_kind, result.autopilot), job)
             metrics = flight_metrics_of(sc, settings, result, log, wall, injection=injection)
@@ -739,6 +752,8 @@ def run_jobs(jobs: list[Job], n_jobs: int = 1,
             done += 1
             if progress:
                 progress(done, len(jobs), results[i])  # type: ignore[arg-type]
+            if results[i].get("interrupted"):  # type: ignore[union-attr]
+                break  # Ctrl-C during a real flight: handed over; the rest is not flown
     else:
         with ProcessPoolExecutor(max_workers=n_jobs, mp_context=get_context("spawn")) as pool:
             futures = {pool.submit(run_job, job): i for i, job in enumerate(jobs)}
