@@ -26,6 +26,7 @@ import contextlib
 import math
 import time
 from collections.abc import Callable
+from typing import Any
 
 from offboard.clock import Clock, ManualClock, WallClock
 from offboard.daemon.autopilot import MODES, AutopilotKind, set_mode_params
@@ -202,6 +203,15 @@ class AutopilotSequencer:
         if not await self.waits.until(lambda: self.vehicle.complete, self.cfg.estimate_timeout_s):
             raise DaemonError(Stop(StopCause.NO_ESTIMATE, f"{self.cfg.estimate_timeout_s:g} s"))
 
+    def note_ack(self, msg: Any) -> None:
+        """Every COMMAND_ACK of the target, as it is decoded: the arm's ACCEPTED one stamps
+        :attr:`armed_at_s` with the vehicle time of the frame it came in — not the time the waiting task
+        resumes, which depends on the event loop's scheduling (in lockstep the UDP and the in-memory links
+        resume it a frame apart) and would move the motors' ready time with it."""
+        if (self.armed_at_s is None and self.sup.phase is Phase.ARMING
+                and int(msg.command) == MAV_CMD_COMPONENT_ARM_DISARM and int(msg.result) == ACCEPTED):
+            self.armed_at_s = self.sup.vehicle_time_s
+
     async def arm(self) -> None:
         clock = self.waits.clock
         deadline = clock.now() + self.cfg.arm_timeout_s
@@ -211,7 +221,7 @@ class AutopilotSequencer:
             except CommandTimeout as exc:  # a lossy link: keep trying until arm_timeout_s
                 self.event(str(exc))
                 result = -1
-            if result == ACCEPTED and self.armed_at_s is None:
+            if result == ACCEPTED and self.armed_at_s is None:  # (note_ack missed it: no vehicle time yet)
                 self.armed_at_s = self.sup.vehicle_time_s  # the ACK comes once the vehicle armed
             if result == ACCEPTED and await self.await_mode(self.vehicle.mode, armed=True):
                 self.event("armed")
