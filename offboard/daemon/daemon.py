@@ -193,10 +193,10 @@ class OffboardDaemon:
         elif what == "marker" or (what in ("attitude", "position") and not self.lockstep):
             self.vehicle_clock.advance(self.vehicle_time_s)
             self.scheduler.on_frame()
-        if msg.get_type() == "COMMAND_ACK":
-            if self.sequencer is not None:
-                self.sequencer.note_ack(msg)
-        if msg.get_type() == "STATUSTEXT":
+        mtype = msg.get_type()
+        if mtype == "COMMAND_ACK" and self.sequencer is not None:
+            self.sequencer.note_ack(msg)
+        elif mtype == "STATUSTEXT":
             text = msg.text if isinstance(msg.text, str) else msg.text.decode(errors="replace")
             self.link.statustext.append((int(msg.severity), text))
             self.event(f"STATUSTEXT {text.rstrip(chr(0))}")

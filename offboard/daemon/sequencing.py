@@ -221,7 +221,7 @@ class AutopilotSequencer:
             except CommandTimeout as exc:  # a lossy link: keep trying until arm_timeout_s
                 self.event(str(exc))
                 result = -1
-            if result == ACCEPTED and self.armed_at_s is None:  # (note_ack missed it: no vehicle time yet)
+            if result == ACCEPTED and self.armed_at_s is None:  # an ACK note_ack was not shown (it stamps the frame)
                 self.armed_at_s = self.sup.vehicle_time_s  # the ACK comes once the vehicle armed
             if result == ACCEPTED and await self.await_mode(self.vehicle.mode, armed=True):
                 self.event("armed")
